@@ -204,7 +204,7 @@ def test_pr1_geometry_and_bodies(pr1):
         (wheel,) = by_body[body]
         np.testing.assert_allclose(floor_contact(wheel.mesh), pr1.contact_points_m[row], atol=1e-7)
     rear = next(p for p in pr1.parts if p.name == "rear_omni_wheel")
-    assert rear.body == "chassis"
+    assert rear.body == "upper"
     np.testing.assert_allclose(floor_contact(rear.mesh), pr1.contact_points_m[2], atol=1e-7)
     # leg meshes end at the attachment points
     for i, name in enumerate(("leg_left", "leg_right")):
@@ -255,34 +255,38 @@ def test_load_robot_default_is_bundled_pr1():
 # ---------------------------------------------------------------------------
 # actuator stroke geometry
 # ---------------------------------------------------------------------------
-def test_actuator_strokes_sign_and_value(pr1):
+def test_actuator_strokes_put_all_three_contacts_on_the_floor(pr1):
     left0, right0 = pr1.actuator_strokes_m(0.0)
     assert float(left0) == 0.0 and float(right0) == 0.0
-    # hand formula for a vertical leg, upper end (y_u, z_u) rotating about the x axis at
-    # height a, lower end (y_u, z_l) fixed:
-    #   L(θ)² = (y_u cosθ − (z_u − a) sinθ − y_u)² + (y_u sinθ + (z_u − a) cosθ + a − z_l)²
-    a = pr1.roll_axis_height_m
     theta = np.array([-0.2, -0.05, 0.05, 0.2])
     left, right = pr1.actuator_strokes_m(theta)
     assert left.shape == right.shape == theta.shape
-    for k, stroke in enumerate((left, right)):
-        _, y_u, z_u = pr1.leg_upper_m[k]
-        z_l = pr1.leg_lower_m[k][2]
-        length = np.hypot(
-            y_u * np.cos(theta) - (z_u - a) * np.sin(theta) - y_u,
-            y_u * np.sin(theta) + (z_u - a) * np.cos(theta) + a - z_l,
-        )
-        # same trigonometry written independently: float rounding only
-        np.testing.assert_allclose(stroke, length - (z_u - z_l), rtol=1e-12, atol=1e-15)
+    # Independent check of the inverse kinematics: rotate the body by Rx(θ) and move each
+    # leg by its stroke along −(body z); the wheel's lowest point (hub − r·body z, the
+    # wheel tilting with the body) and the rear contact must then lie on the floor.
+    # Float rounding only: 1e-15 m.
+    b, r = pr1.track_m, pr1.wheel_radius_m
+    for k, th in enumerate(theta):
+        rot = np.array([[1, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]])
+        body_z = rot @ [0.0, 0.0, 1.0]
+        for side, stroke in (("left", left[k]), ("right", right[k])):
+            hub = rot @ (pr1.wheel_hub_m(side) - stroke * np.array([0.0, 0.0, 1.0]))
+            assert (hub - r * body_z)[2] == pytest.approx(0.0, abs=1e-15)
+        assert (rot @ pr1.contact_points_m[2])[2] == pytest.approx(0.0, abs=1e-15)
     # θ > 0 tilts the top toward −y: the left (+y) leg extends, the right one shortens
     assert np.all(left[theta > 0] > 0) and np.all(right[theta > 0] < 0)
     assert np.all(left[theta < 0] < 0) and np.all(right[theta < 0] > 0)
-    # small angle: stroke ≈ y_u θ; the neglected term is O(θ²) with a coefficient below
-    # 1 m for this geometry, so θ = 1e-4 rad gives an error below 1e-8 m
-    th = 1e-4
-    left, right = pr1.actuator_strokes_m(th)
-    assert float(left) == pytest.approx(pr1.leg_upper_m[0][1] * th, abs=th**2)
-    assert float(right) == pytest.approx(pr1.leg_upper_m[1][1] * th, abs=th**2)
+    # forward kinematics inverts it (float rounding)
+    np.testing.assert_allclose(pr1.roll_from_strokes_rad(left, right), theta, rtol=0, atol=1e-15)
+    # the ball-screw axes lie in the wheel planes, through the hubs
+    for k, side in enumerate(("left", "right")):
+        assert pr1.leg_lower_m[k][1] == pytest.approx(pr1.wheel_hub_m(side)[1])
+
+
+def test_error_screw_axis_off_the_wheel_plane(tmp_path):
+    path = _mini_robot(tmp_path)
+    path.write_text(path.read_text().replace("value = [0.0, 0.2, 0.21]", "value = [0.0, 0.15, 0.21]"))
+    _expect_model_error(path, "robot.toml", "leg_left_lower_m", "must pass through the hub")
 
 
 # ---------------------------------------------------------------------------
@@ -330,10 +334,10 @@ wheel_radius_m = {{ value = 0.1, unit = "m", source = "assumed: test" }}
 track_m = {{ value = 0.4, unit = "m", source = "assumed: test" }}
 rear_contact_x_m = {{ value = -0.5, unit = "m", source = "assumed: test" }}
 roll_axis_height_m = {{ value = 0.0, unit = "m", source = "assumed: test" }}
-leg_left_lower_m = {{ value = [0.0, 0.15, 0.13], unit = "m", source = "assumed: test" }}
-leg_left_upper_m = {{ value = [0.0, 0.15, 0.36], unit = "m", source = "assumed: test" }}
-leg_right_lower_m = {{ value = [0.0, -0.15, 0.13], unit = "m", source = "assumed: test" }}
-leg_right_upper_m = {{ value = [0.0, -0.15, 0.36], unit = "m", source = "assumed: test" }}
+leg_left_lower_m = {{ value = [0.0, 0.2, 0.21], unit = "m", source = "assumed: test" }}
+leg_left_upper_m = {{ value = [0.0, 0.2, 0.36], unit = "m", source = "assumed: test" }}
+leg_right_lower_m = {{ value = [0.0, -0.2, 0.21], unit = "m", source = "assumed: test" }}
+leg_right_upper_m = {{ value = [0.0, -0.2, 0.36], unit = "m", source = "assumed: test" }}
 
 [[parts]]
 name = "wl"
@@ -347,6 +351,13 @@ name = "wr"
 body = "wheel_right"
 mesh = "wr.stl"
 mass_kg = 2.0
+source = "assumed: test"
+
+[[parts]]
+name = "lr"
+body = "leg_right"
+mesh = "lr.stl"
+mass_kg = 1.0
 source = "assumed: test"
 
 [[parts]]
@@ -365,10 +376,11 @@ source = "assumed: test"
 """
 
 
-def _mini_robot(tmp_path: Path, frame_body: str = "chassis", frame_mass: str = "mass_kg = 5.0") -> Path:
+def _mini_robot(tmp_path: Path, frame_body: str = "leg_left", frame_mass: str = "mass_kg = 5.0") -> Path:
     write_stl(cylinder_mesh(0.1, 0.05, [0, 0.2, 0.1], axis="y", sections=16), tmp_path / "wl.stl")
     write_stl(cylinder_mesh(0.1, 0.05, [0, -0.2, 0.1], axis="y", sections=16), tmp_path / "wr.stl")
-    write_stl(box_mesh([-0.5, -0.1, 0.05], [0.0, 0.1, 0.15]), tmp_path / "frame.stl")
+    write_stl(box_mesh([-0.05, 0.1, 0.05], [0.05, 0.17, 0.15]), tmp_path / "frame.stl")
+    write_stl(box_mesh([-0.05, -0.17, 0.05], [0.05, -0.1, 0.15]), tmp_path / "lr.stl")
     write_stl(box_mesh([-0.3, -0.2, 0.4], [0.1, 0.2, 1.0]), tmp_path / "top.stl")
     path = tmp_path / "robot.toml"
     path.write_text(_MINI_TOML.format(frame_body=frame_body, frame_mass=frame_mass))
@@ -388,7 +400,7 @@ def _expect_model_error(path: Path, *fragments: str) -> str:
 def test_mini_robot_loads(tmp_path):
     robot = _mini_robot(tmp_path)
     r = load_robot(robot)
-    assert r.total_mass_kg == pytest.approx(39.0, rel=1e-12)  # given masses: float rounding only
+    assert r.total_mass_kg == pytest.approx(40.0, rel=1e-12)  # given masses: float rounding only
 
 
 def test_error_missing_mesh(tmp_path):
@@ -451,7 +463,7 @@ def test_error_non_positive_mass(tmp_path, frame_mass):
 
 def test_error_body_without_parts_and_wheel_mismatch(tmp_path):
     path = _mini_robot(tmp_path, frame_body="upper")
-    _expect_model_error(path, "robot.toml", "'chassis'", "has no parts")
+    _expect_model_error(path, "robot.toml", "'leg_left'", "has no parts")
     path = _mini_robot(tmp_path)
     path.write_text(path.read_text().replace("value = 0.4,", "value = 0.5,"))
     _expect_model_error(path, "wl.stl", "'wl'", "does not match")
@@ -461,8 +473,8 @@ def test_density_given_instead_of_mass(tmp_path):
     path = _mini_robot(tmp_path, frame_mass="density_kg_m3 = 1000.0")
     robot = load_robot(path)
     frame = next(p for p in robot.parts if p.name == "frame")
-    # 0.5 x 0.2 x 0.1 m box of 1000 kg/m^3 = 10 kg; float32 corners: ~1e-7 relative
-    assert frame.mass.mass_kg == pytest.approx(10.0, rel=1e-6)
+    # 0.1 x 0.07 x 0.1 m box of 1000 kg/m^3 = 0.7 kg; float32 corners: ~1e-7 relative
+    assert frame.mass.mass_kg == pytest.approx(0.7, rel=1e-6)
 
 
 def test_stl_bytes_layout():

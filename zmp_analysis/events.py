@@ -27,7 +27,10 @@ Flags (:class:`Flag`) are raised for
 * ``overshoot`` — a transient whose overshoot exceeds ``overshoot_threshold_m``;
 * ``margin`` — an episode with the support margin below ``margin_threshold_m``
   (or undefined: no net normal force);
-* ``lift_off`` — an episode with a negative normal force at some wheel.
+* ``lift_off`` — an episode with a negative normal force at some wheel;
+* ``roll_residual`` — an episode in which the roll the model takes from the
+  logged ball-screw strokes and the logged roll angle differ by more than
+  ``roll_residual_threshold_rad`` (the log contradicts itself).
 
 Consecutive samples (with gaps shorter than ``merge_gap_s``) make one episode
 and one flag.
@@ -53,6 +56,7 @@ __all__ = [
     "DEFAULT_SMOOTH_S",
     "DEFAULT_MERGE_GAP_S",
     "DEFAULT_STRAIGHT_TOL_M_S2",
+    "DEFAULT_ROLL_RESIDUAL_THRESHOLD_RAD",
     "StepInfo",
     "SteadyWindow",
     "Transient",
@@ -64,7 +68,13 @@ __all__ = [
 ]
 
 #: Kinds of :class:`Flag`.
-FLAG_KINDS = ("overshoot", "steady_band", "margin", "lift_off")
+FLAG_KINDS = ("overshoot", "steady_band", "margin", "lift_off", "roll_residual")
+
+#: Difference between the roll given by the logged strokes and the logged roll
+#: angle that raises a ``roll_residual`` flag [rad]. 0.01 rad tilts the COM by
+#: h·0.01 = 5 mm, half the paper's steady ZMP band: beyond it the two signals
+#: disagree by enough to change what the report concludes.
+DEFAULT_ROLL_RESIDUAL_THRESHOLD_RAD = 0.01
 
 #: Half-width of the band a steady window's ZMP y should stay in [m]: the
 #: paper's steady band of ±0.01 m. Leaving it raises a ``steady_band`` flag
@@ -181,6 +191,11 @@ class SteadyWindow:
         Mean roll angle [rad].
     min_margin_m : float
         Smallest support margin [m] (NaN if undefined throughout).
+    tau_id_mean_Nm : float
+        Mean roll moment of the two ball screws, Eq. (1) [N m] (NaN if the
+        solver gave none).
+    tau_logged_mean_Nm : float
+        Mean logged posture input τ [N m] (NaN if the log has none).
     """
 
     start_s: float
@@ -193,6 +208,8 @@ class SteadyWindow:
     zmp_y_mean_m: float
     roll_mean_rad: float
     min_margin_m: float
+    tau_id_mean_Nm: float = math.nan
+    tau_logged_mean_Nm: float = math.nan
 
 
 @dataclass
@@ -287,14 +304,14 @@ class Flag:
 
     Attributes
     ----------
-    kind : {"overshoot", "steady_band", "margin", "lift_off"}
+    kind : {"overshoot", "steady_band", "margin", "lift_off", "roll_residual"}
     time_s : float
         Representative time [s]: the ZMP peak, the smallest margin, the most
         negative normal force.
     value : float
         ``overshoot``: overshoot beyond the band [m]; ``margin``: smallest
         margin [m] (NaN if the ZMP is undefined); ``lift_off``: most negative
-        normal force [N].
+        normal force [N]; ``roll_residual``: largest roll difference [rad].
     message : str
         One line for a person.
     start_s, end_s : float
@@ -490,6 +507,13 @@ def _column(ts: pd.DataFrame, name: str) -> np.ndarray:
     return ts[name].to_numpy()
 
 
+def _mean_of(ts: pd.DataFrame, name: str, rows: slice) -> float:
+    """Mean of an optional column over ``rows`` (NaN if the column is absent)."""
+    if name not in ts.columns:
+        return math.nan
+    return float(np.mean(ts[name].to_numpy(dtype=float)[rows]))
+
+
 def _transient_kind(before: float, after: float, tol: float) -> str:
     if not (math.isfinite(before) and math.isfinite(after)) or abs(abs(after) - abs(before)) <= tol:
         return "change"
@@ -516,6 +540,7 @@ def find_events(
     rise_time_limits: tuple[float, float] = (0.1, 0.9),
     min_roll_step_rad: float = 1e-3,
     steady_band_m: float = DEFAULT_STEADY_BAND_M,
+    roll_residual_threshold_rad: float = DEFAULT_ROLL_RESIDUAL_THRESHOLD_RAD,
 ) -> Events:
     """Steady windows, transients and flags of an analysed log.
 
@@ -555,6 +580,9 @@ def find_events(
     steady_band_m : float, default 0.01
         Inside a steady window, |zmp_y| beyond this raises a ``steady_band``
         flag [m] (one per episode).
+    roll_residual_threshold_rad : float, default 0.01
+        |roll_residual_rad| beyond this raises a ``roll_residual`` flag [rad]
+        (only if the timeseries has that column).
 
     Returns
     -------
@@ -575,6 +603,7 @@ def find_events(
         ("smooth_s", smooth_s),
         ("merge_gap_s", merge_gap_s),
         ("steady_band_m", steady_band_m),
+        ("roll_residual_threshold_rad", roll_residual_threshold_rad),
     ):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"find_events: {name} must be finite and >= 0, got {value!r}")
@@ -591,6 +620,7 @@ def find_events(
         "rise_time_limits": [float(x) for x in rise_time_limits],
         "min_roll_step_rad": float(min_roll_step_rad),
         "steady_band_m": float(steady_band_m),
+        "roll_residual_threshold_rad": float(roll_residual_threshold_rad),
     }
 
     t = _column(ts, "time_s").astype(float)
@@ -661,6 +691,8 @@ def find_events(
                 zmp_y_mean_m=float(np.nanmean(seg_zy)) if finite_zy else math.nan,
                 roll_mean_rad=float(np.mean(roll[sl])),
                 min_margin_m=float(np.nanmin(seg_margin)) if np.isfinite(seg_margin).any() else math.nan,
+                tau_id_mean_Nm=_mean_of(ts, "tau_id_Nm", sl),
+                tau_logged_mean_Nm=_mean_of(ts, "tau_Nm", sl),
             )
         )
 
@@ -789,6 +821,18 @@ def find_events(
             q, value = i, math.nan
             text = "a wheel lifts off"
         flags.append(episode_flag("lift_off", i, j, q, value, "N", f"{text} ({t[i]:.3f}-{t[j - 1]:.3f} s)"))
+    if "roll_residual_rad" in ts.columns:
+        residual = ts["roll_residual_rad"].to_numpy(dtype=float)
+        for i, j in _merge_runs(_runs(np.abs(residual) > roll_residual_threshold_rad), t, merge_gap_s):
+            q = i + int(np.argmax(np.abs(residual[i:j])))
+            flags.append(
+                episode_flag(
+                    "roll_residual", i, j, q, float(residual[q]), "rad",
+                    f"roll from the logged strokes differs from the logged roll by "
+                    f"{math.degrees(residual[q]):+.2f} deg at t={t[q]:.3f} s (beyond "
+                    f"±{math.degrees(roll_residual_threshold_rad):.2f} deg from {t[i]:.3f} to {t[j - 1]:.3f} s)",
+                )
+            )
     flags.sort(key=lambda f: (f.time_s, FLAG_KINDS.index(f.kind) if f.kind in FLAG_KINDS else 99))
     return Events(steady_windows=steady, transients=transients, flags=flags, parameters=parameters)
 
@@ -810,7 +854,11 @@ def summary(analysis, events: Events) -> dict:
         (``min``, ``max``), ``min_margin_m``, ``min_margin_time_s``,
         ``fz_min_N`` (per wheel), ``lift_off_samples``,
         ``steady_zmp_y_max_abs_m`` (largest over the steady windows),
-        ``max_overshoot_m`` (largest over the transients), ``steady_windows``,
+        ``max_overshoot_m`` (largest over the transients), ``actuators``
+        (ranges of the ball-screw forces and of τ_id, the largest roll
+        residual and common stroke, and the RMS difference of τ_id from the
+        logged τ: in N m and normalised by the RMS of the logged τ),
+        ``steady_windows``,
         ``transients``, ``flags``, ``flag_counts``, ``event_parameters``,
         ``options`` and the log ``metadata``. No wall-clock quantities, so the
         same log and options always give the same summary.
@@ -851,6 +899,7 @@ def summary(analysis, events: Events) -> dict:
         "lift_off_samples": int(ts["lift_off"].astype(bool).sum()) if "lift_off" in ts.columns else 0,
         "steady_zmp_y_max_abs_m": max(steady_abs) if steady_abs else None,
         "max_overshoot_m": max(overshoots) if overshoots else None,
+        "actuators": _actuator_summary(ts, rng),
         "steady_windows": ev["steady_windows"],
         "transients": ev["transients"],
         "flags": ev["flags"],
@@ -860,3 +909,28 @@ def summary(analysis, events: Events) -> dict:
         "metadata": {str(k): str(v) for k, v in dict(getattr(log, "metadata", {}) or {}).items()},
     }
     return _jsonable(out)
+
+
+def _actuator_summary(ts: pd.DataFrame, rng) -> dict:
+    """Actuator part of :func:`summary` (None where the timeseries lacks a column)."""
+
+    def max_abs(col):
+        return float(np.max(np.abs(ts[col].to_numpy(dtype=float)))) if col in ts.columns else None
+
+    out = {
+        "force_left_N": rng("actuator_force_left_N"),
+        "force_right_N": rng("actuator_force_right_N"),
+        "tau_id_Nm": rng("tau_id_Nm"),
+        "roll_residual_max_abs_rad": max_abs("roll_residual_rad"),
+        "common_stroke_max_abs_m": max_abs("actuator_common_m"),
+        "tau_id_rms_difference_Nm": None,
+        "tau_id_nrms_difference": None,
+    }
+    if "tau_id_Nm" in ts.columns and "tau_Nm" in ts.columns:
+        logged = ts["tau_Nm"].to_numpy(dtype=float)
+        diff = ts["tau_id_Nm"].to_numpy(dtype=float) - logged
+        rms_diff = float(np.sqrt(np.mean(diff**2)))
+        rms_logged = float(np.sqrt(np.mean(logged**2)))
+        out["tau_id_rms_difference_Nm"] = rms_diff
+        out["tau_id_nrms_difference"] = rms_diff / rms_logged if rms_logged > 0 else None
+    return out

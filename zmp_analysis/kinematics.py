@@ -12,9 +12,33 @@ therefore
 3. represented by C2 cubic splines, whose derivatives and antiderivatives give
    rates, accelerations and wheel angles consistently.
 
-The drive kinematics follow DESIGN §3: ``v = r (ωL + ωR) / 2`` and
-``ω = r (ωR − ωL) / b``. The heading and the floor position of the robot-frame
-origin are integrated from them, starting at zero.
+Posture (paper Fig. 17): each front wheel sits on a leg that a ball screw moves
+along the body z axis; the strokes ``s_L``, ``s_R`` (extension from the nominal
+stance) set the pose of the body on its three contacts (see
+``Robot.actuator_strokes_m``): roll ``tan θ = (s_L − s_R)/b``. The strokes come
+from the log when it has them, otherwise from the logged roll through the
+inverse kinematics ``s = ±(b/2) tan θ``; the roll that drives the model is the
+one the strokes give, and the logged roll is kept for the residual. The model
+is driven by the antisymmetric part ``±(s_L − s_R)/2``; a common part
+``c = (s_L + s_R)/2`` would heave and pitch the body about the rear contact,
+which the model leaves out, and is kept as ``actuator_common_m`` so that a
+report can say how large it was.
+
+Drive kinematics with cambered wheels. The robot-frame origin O is the midpoint
+of the two front contacts, which lie on the frame's y axis at ``±b/(2 cos θ)``
+(the wheels tilt with the body). Rolling without slip at both contacts
+(no longitudinal slip at either wheel, no lateral slip at the left one, the
+contact the replay constrains laterally) gives, with ``ωL``, ``ωR`` the spin
+rates relative to the legs,
+
+* ``v = r (ωL + ωR) / 2`` (forward speed of O),
+* ``ω = r cos θ (ωR − ωL) / b`` (yaw rate),
+* ``v_lat = −d/dt (b / (2 cos θ))`` (lateral speed of O: the track on the floor
+  widens by ``b (1/cos θ − 1)`` as the body leans, and the right wheel takes it up),
+
+which reduce to DESIGN §3's ``v = r (ωL + ωR)/2``, ``ω = r (ωR − ωL)/b`` at
+θ = 0. The heading and the floor position of the origin are integrated from
+them, starting at zero.
 """
 
 from __future__ import annotations
@@ -25,12 +49,15 @@ import numpy as np
 from scipy import signal
 from scipy.interpolate import CubicSpline
 
+from . import _jets as jets
+
 __all__ = [
     "DEFAULT_CUTOFF_HZ",
     "FILTER_ORDER",
     "Trajectory",
     "prescribe",
     "from_samples",
+    "drive_rates",
 ]
 
 #: Default low-pass cutoff [Hz]. The closed-loop roll dynamics and the turning
@@ -74,6 +101,24 @@ class Trajectory:
     x_m, y_m : (n,) float
         Floor position of the robot-frame origin in the world frame [m],
         zero at the first sample.
+    v_lateral_m_s, v_lateral_rate_m_s2 : (n,) float
+        Lateral speed of the robot-frame origin in the robot frame [m/s] (see
+        the module notes) and its rate [m/s^2].
+    actuator_left_m, actuator_right_m : (n,) float
+        Ball-screw strokes that drive the model [m] (extension from the nominal
+        stance; the antisymmetric pair ``±(s_L − s_R)/2``).
+    actuator_left_m_s, actuator_right_m_s : (n,) float
+        Stroke rates [m/s].
+    actuator_left_m_s2, actuator_right_m_s2 : (n,) float
+        Stroke accelerations [m/s^2].
+    actuator_common_m : (n,) float
+        Common part of the logged strokes ``(s_L + s_R)/2`` [m], not modelled
+        (zero when the strokes come from the roll angle).
+    roll_logged_rad : (n,) float
+        The logged roll angle on the grid (filtered like the rest) [rad]; equal
+        to ``roll_rad`` up to round-off when the strokes were derived from it.
+    strokes_logged : bool
+        True if the strokes come from the log's ``actuator_*_m`` columns.
     """
 
     time_s: np.ndarray
@@ -95,6 +140,17 @@ class Trajectory:
     yaw_acc_rad_s2: np.ndarray
     x_m: np.ndarray
     y_m: np.ndarray
+    v_lateral_m_s: np.ndarray
+    v_lateral_rate_m_s2: np.ndarray
+    actuator_left_m: np.ndarray
+    actuator_right_m: np.ndarray
+    actuator_left_m_s: np.ndarray
+    actuator_right_m_s: np.ndarray
+    actuator_left_m_s2: np.ndarray
+    actuator_right_m_s2: np.ndarray
+    actuator_common_m: np.ndarray
+    roll_logged_rad: np.ndarray
+    strokes_logged: bool = False
 
     def __len__(self) -> int:
         return int(self.time_s.size)
@@ -129,6 +185,33 @@ def _lowpass(x: np.ndarray, dt_s: float, cutoff_hz: float) -> np.ndarray:
     return signal.sosfiltfilt(sos, x, padtype="odd", padlen=padlen)
 
 
+def drive_rates(roll: jets.Jet, wheel_left: jets.Jet, wheel_right: jets.Jet, wheel_radius_m: float, track_m: float):
+    """Forward speed, yaw rate and lateral speed of the robot-frame origin.
+
+    Parameters
+    ----------
+    roll : Jet
+        θ of the body with its rate and acceleration.
+    wheel_left, wheel_right : Jet
+        Spin rates relative to the legs [rad/s] and their rates.
+    wheel_radius_m, track_m : float
+        r and b [m].
+
+    Returns
+    -------
+    v, yaw_rate, v_lateral : Jet
+        ``r (ωL + ωR)/2``, ``r cos θ (ωR − ωL)/b`` and ``−d/dt (b/(2 cos θ))``;
+        values and first derivatives are exact (the second derivatives would
+        need the roll's third).
+    """
+    r, b = float(wheel_radius_m), float(track_m)
+    v = (wheel_left + wheel_right) * (0.5 * r)
+    yaw_rate = jets.cos(roll) * (wheel_right - wheel_left) * (r / b)
+    half_floor_track = (0.5 * b) / jets.cos(roll)
+    v_lateral = jets.Jet(-half_floor_track.d, -half_floor_track.dd, 0.0)
+    return v, yaw_rate, v_lateral
+
+
 def from_samples(
     time_s,
     roll_rad,
@@ -139,21 +222,24 @@ def from_samples(
     cutoff_hz: float | None = DEFAULT_CUTOFF_HZ,
     rate_hz: float | None = None,
     source: str = "samples",
+    actuator_left_m=None,
+    actuator_right_m=None,
 ) -> Trajectory:
-    """Build a trajectory from sampled roll angle and wheel speeds.
+    """Build a trajectory from sampled roll angle, wheel speeds and strokes.
 
     Parameters
     ----------
     time_s : (m,) array_like
         Strictly increasing sample times [s]; need not be uniform.
     roll_rad : (m,) array_like
-        Roll angle θ [rad].
+        Logged roll angle θ [rad].
     wheel_left_rad_s, wheel_right_rad_s : (m,) array_like
-        Driven wheel spin rates [rad/s], positive rolling forward.
+        Driven wheel spin rates relative to the legs [rad/s], positive rolling
+        forward.
     wheel_radius_m : float
         Wheel radius r [m].
     track_m : float
-        Wheel track b [m] (distance between the front contacts).
+        Wheel track b [m] (distance between the front contacts at nominal stance).
     cutoff_hz : float or None, default DEFAULT_CUTOFF_HZ
         Zero-phase low-pass cutoff [Hz]; ``None`` skips filtering (for signals
         that are already smooth, such as analytic test profiles).
@@ -162,6 +248,9 @@ def from_samples(
         of ``time_s``.
     source : str
         Name used in error messages (the log file).
+    actuator_left_m, actuator_right_m : (m,) array_like, optional
+        Logged ball-screw strokes [m]. Without them the strokes follow from the
+        roll angle through the inverse kinematics ``±(b/2) tan θ``.
 
     Returns
     -------
@@ -171,13 +260,17 @@ def from_samples(
     ------
     ValueError
         If the grid or cutoff is unusable (fewer than 4 samples, cutoff not
-        below the Nyquist frequency of the grid, non-positive rate).
+        below the Nyquist frequency of the grid, non-positive rate), or only
+        one stroke is given.
     """
     t = np.asarray(time_s, dtype=float)
     if t.ndim != 1 or t.size < 4:
         raise ValueError(f"{source}: need at least 4 samples to prescribe a trajectory, got {t.size}")
     if not np.all(np.diff(t) > 0):
         raise ValueError(f"{source}: time_s must strictly increase")
+    if (actuator_left_m is None) != (actuator_right_m is None):
+        raise ValueError(f"{source}: give both actuator strokes or neither")
+    strokes_logged = actuator_left_m is not None
     span = t[-1] - t[0]
     if rate_hz is None:
         # The median step, adjusted so that the grid ends on the last stamp: a
@@ -198,9 +291,10 @@ def from_samples(
         x = np.asarray(x, dtype=float)
         return np.interp(grid, t, x)
 
-    roll = uniform(roll_rad)
-    wl = uniform(wheel_left_rad_s)
-    wr = uniform(wheel_right_rad_s)
+    signals = {"roll": roll_rad, "wl": wheel_left_rad_s, "wr": wheel_right_rad_s}
+    if strokes_logged:
+        signals |= {"sl": actuator_left_m, "sr": actuator_right_m}
+    signals = {k: uniform(x) for k, x in signals.items()}
     if cutoff_hz is not None:
         nyquist = 0.5 / dt
         if not np.isfinite(cutoff_hz) or cutoff_hz <= 0 or cutoff_hz >= nyquist:
@@ -208,45 +302,69 @@ def from_samples(
                 f"{source}: cutoff {cutoff_hz!r} Hz must be positive and below the "
                 f"Nyquist frequency {nyquist:g} Hz of the {1 / dt:g} Hz grid"
             )
-        roll, wl, wr = (_lowpass(x, dt, cutoff_hz) for x in (roll, wl, wr))
+        signals = {k: _lowpass(x, dt, cutoff_hz) for k, x in signals.items()}
 
-    roll_s = CubicSpline(grid, roll)
-    wl_s = CubicSpline(grid, wl)
-    wr_s = CubicSpline(grid, wr)
+    def jet(samples: np.ndarray) -> tuple[jets.Jet, CubicSpline]:
+        spline = CubicSpline(grid, samples)
+        return jets.Jet(samples, spline(grid, 1), spline(grid, 2)), spline
+
+    logged_roll, _ = jet(signals["roll"])
+    b = float(track_m)
+    if strokes_logged:
+        logged_left, _ = jet(signals["sl"])
+        logged_right, _ = jet(signals["sr"])
+        half = (logged_left - logged_right) * 0.5
+        common = 0.5 * (signals["sl"] + signals["sr"])
+        roll = jets.atan(half * (2.0 / b))
+    else:
+        half = jets.tan(logged_roll) * (0.5 * b)
+        common = np.zeros(n)
+        roll = logged_roll  # atan(tan θ) = θ: keep the logged samples exactly
+    left, right = half, -half
+
+    wl, wl_s = jet(signals["wl"])
+    wr, wr_s = jet(signals["wr"])
+    v, yaw_rate, v_lat = drive_rates(roll, wl, wr, wheel_radius_m, b)
     wl_angle = wl_s.antiderivative()
     wr_angle = wr_s.antiderivative()
-
-    r, b = float(wheel_radius_m), float(track_m)
-    v = r * (wl + wr) / 2.0
-    yaw_rate = r * (wr - wl) / b
-    accel = r * (wl_s(grid, 1) + wr_s(grid, 1)) / 2.0
-    yaw_acc = r * (wr_s(grid, 1) - wl_s(grid, 1)) / b
-    yaw = r * (wr_angle(grid) - wl_angle(grid)) / b
-    # Position of the origin: integrate v·(cos ψ, sin ψ) with the spline
+    yaw = CubicSpline(grid, yaw_rate.v).antiderivative()(grid)
+    # Position of the origin: integrate its world velocity with the spline
     # antiderivative (exact for the piecewise-cubic interpolant).
-    vx = CubicSpline(grid, v * np.cos(yaw)).antiderivative()
-    vy = CubicSpline(grid, v * np.sin(yaw)).antiderivative()
+    cos_yaw, sin_yaw = np.cos(yaw), np.sin(yaw)
+    vx = CubicSpline(grid, v.v * cos_yaw - v_lat.v * sin_yaw).antiderivative()
+    vy = CubicSpline(grid, v.v * sin_yaw + v_lat.v * cos_yaw).antiderivative()
 
     return Trajectory(
         time_s=grid,
         dt_s=dt,
         cutoff_hz=None if cutoff_hz is None else float(cutoff_hz),
-        roll_rad=roll,
-        roll_rate_rad_s=roll_s(grid, 1),
-        roll_acc_rad_s2=roll_s(grid, 2),
+        roll_rad=np.asarray(roll.v, float),
+        roll_rate_rad_s=np.asarray(roll.d, float),
+        roll_acc_rad_s2=np.asarray(roll.dd, float),
         wheel_left_rad=wl_angle(grid),
         wheel_right_rad=wr_angle(grid),
-        wheel_left_rad_s=wl,
-        wheel_right_rad_s=wr,
-        wheel_left_rad_s2=wl_s(grid, 1),
-        wheel_right_rad_s2=wr_s(grid, 1),
-        v_m_s=v,
-        accel_m_s2=accel,
+        wheel_left_rad_s=wl.v,
+        wheel_right_rad_s=wr.v,
+        wheel_left_rad_s2=wl.d,
+        wheel_right_rad_s2=wr.d,
+        v_m_s=np.asarray(v.v, float),
+        accel_m_s2=np.asarray(v.d, float),
         yaw_rad=yaw,
-        yaw_rate_rad_s=yaw_rate,
-        yaw_acc_rad_s2=yaw_acc,
+        yaw_rate_rad_s=np.asarray(yaw_rate.v, float),
+        yaw_acc_rad_s2=np.asarray(yaw_rate.d, float),
         x_m=vx(grid),
         y_m=vy(grid),
+        v_lateral_m_s=np.asarray(v_lat.v, float),
+        v_lateral_rate_m_s2=np.asarray(v_lat.d, float),
+        actuator_left_m=np.asarray(left.v, float),
+        actuator_right_m=np.asarray(right.v, float),
+        actuator_left_m_s=np.asarray(left.d, float),
+        actuator_right_m_s=np.asarray(right.d, float),
+        actuator_left_m_s2=np.asarray(left.dd, float),
+        actuator_right_m_s2=np.asarray(right.dd, float),
+        actuator_common_m=common,
+        roll_logged_rad=signals["roll"],
+        strokes_logged=strokes_logged,
     )
 
 
@@ -256,12 +374,13 @@ def prescribe(log, robot, cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, rate_hz: 
     Parameters
     ----------
     log : LogData
-        The log (SI units, canonical columns). Only ``time_s``, ``roll_rad`` and
-        the two wheel speeds are used; the gyro rate, if logged, is not, so the
-        roll rate and acceleration are exactly the derivatives of the angle
-        that drives the model.
+        The log (SI units, canonical columns). ``time_s``, ``roll_rad``, the
+        two wheel speeds and, when both are logged, the strokes
+        ``actuator_left_m`` / ``actuator_right_m`` are used; the gyro rate, if
+        logged, is not, so the roll rate and acceleration are exactly the
+        derivatives of the angle that drives the model.
     robot : Robot
-        Supplies the wheel radius and track.
+        Supplies the wheel radius and the track.
     cutoff_hz : float or None, default DEFAULT_CUTOFF_HZ
         Zero-phase low-pass cutoff [Hz]; ``None`` disables filtering.
     rate_hz : float, optional
@@ -272,6 +391,8 @@ def prescribe(log, robot, cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, rate_hz: 
     Trajectory
     """
     df = log.samples
+    have = all(c in df.columns for c in ("actuator_left_m", "actuator_right_m"))
+    strokes = (df["actuator_left_m"].to_numpy(), df["actuator_right_m"].to_numpy()) if have else (None, None)
     source = str(log.path) if getattr(log, "path", None) is not None else getattr(log, "name", "log")
     return from_samples(
         df["time_s"].to_numpy(),
@@ -283,4 +404,6 @@ def prescribe(log, robot, cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, rate_hz: 
         cutoff_hz=cutoff_hz,
         rate_hz=rate_hz,
         source=source,
+        actuator_left_m=strokes[0],
+        actuator_right_m=strokes[1],
     )

@@ -1,10 +1,10 @@
-"""Independent Newton–Euler path: floor reaction from the momentum rates of all bodies.
+"""Independent Newton–Euler path: floor reaction and actuator forces from momentum rates.
 
-The robot is four rigid bodies (DESIGN §2): the chassis moving in the plane, the
-upper body rolling about the roll axis relative to it, and two wheels spinning on
-their axles. Given the prescribed trajectory, every body's centre-of-mass
-acceleration and angular-momentum rate are known in closed form, so the total
-floor reaction wrench follows from Newton–Euler without solving any constraint:
+The robot is five rigid bodies (paper Fig. 17, :data:`robot.BODIES`): the upper
+body, two legs that the ball screws move along the body z axis, and two wheels
+spinning on the legs. Given the prescribed trajectory, the pose of every body is
+known in closed form as a function of the strokes, so every centre-of-mass
+acceleration and angular-momentum rate follows without solving any constraint:
 
 .. math::
 
@@ -14,17 +14,39 @@ floor reaction wrench follows from Newton–Euler without solving any constraint
 about the robot-frame origin O on the floor. The zero moment point on the flat
 floor is ``p_x = -M_Oy / F_z``, ``p_y = M_Ox / F_z``.
 
-With three contacts (two front wheels at ``(0, ±b/2, 0)``, the omni wheel at
-``(x_rear, 0, 0)``) the normal forces are statically determinate: the three
-equations ``Σ fz = F_z``, ``Σ y fz = M_Ox``, ``-Σ x fz = M_Oy`` have one solution.
-Tangential forces act in the floor plane and do not enter the horizontal
-moments. The omni wheel transmits no tangential force, so the longitudinal
-forces of the front wheels follow from ``F_x`` and the yaw moment; the lateral
-force is only determined as the sum over both front wheels (``fy_front_N``).
+Geometry (robot frame: origin O midway between the front contacts, x along
+the heading, z up). The body is rolled by θ about the x axis through O
+(``R = Rx(θ)``); a leg is displaced by its stroke s along ``−R e_z``; a wheel
+also spins by its angle about ``R e_y``. The wheels tilt with the body, so the
+front contacts, the lowest points of the wheels, are the body points
+``(0, ±b/2, −s)``: in the robot frame ``(0, ±b/(2 cos θ), 0)`` with
+``s = ±(b/2) tan θ``. The rear contact is the body point ``(x_rear, 0, 0)``.
+The frame's origin moves with the forward speed ``v``, the lateral speed
+``v_lat`` and the yaw rate ``ψ'`` of :mod:`zmp_analysis.kinematics`.
 
-Everything is expressed in the robot frame (x forward, y left, z up; it moves
-and yaws with the robot), vectorised over samples. Nothing here is shared with
-the exudyn replay except the robot description and the trajectory.
+Forces. With three contacts the normal forces are statically determinate:
+``Σ fz = F_z``, ``Σ y fz = M_Ox``, ``−Σ x fz = M_Oy``. The omni wheel transmits
+no tangential force, so the longitudinal forces of the front wheels follow from
+``F_x`` and the yaw moment (both front contacts lie on the y axis, so the
+lateral forces have no yaw arm); the lateral force is determined only as the
+sum over both front wheels (``fy_front_N``). Its split does not change the
+motion or the floor reaction, but it does change the leg forces: a lateral force
+f on a wheel adds ``−sin θ · f`` to that ball screw's axial force (the screw
+tilts with the body). The leg forces below use the even split, ``fy_front/2``
+on each wheel, the one choice that treats left and right turns alike; putting
+all of it on one wheel would change τ_id by ``(b/2) sin θ · fy_front``.
+
+Actuators. Each leg with its wheel is a subsystem on which the upper body acts
+through the ball-screw (prismatic) joint. Its momentum balance gives the joint
+force on the leg, ``F_J = Σ m (a + g e_z) − f_C`` (f_C the floor force on the
+wheel), and the actuator's axial force, positive pushing the leg down and the
+body up, is ``F_act = −e · F_J`` with ``e = R e_z`` the screw axis. The paper's
+Eq. (1) roll moment of the two actuators is ``τ_id = (b/2)(F_L − F_R)``.
+
+Everything is expressed in the robot frame (it moves and yaws with the robot),
+vectorised over samples. The wheel centres of mass are taken at the hubs (the
+meshes put them there to float32 rounding). Nothing here is shared with the
+exudyn replay except the robot description and the trajectory.
 """
 
 from __future__ import annotations
@@ -32,9 +54,12 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from . import _jets as jets
 from .robot import GRAVITY_M_S2
 
 __all__ = ["solve", "body_loads"]
+
+SIDES = ("left", "right")
 
 
 def _cross(a, b):
@@ -42,17 +67,36 @@ def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
 def _matvec(m: np.ndarray, v):
     """Constant (3, 3) matrix times a component triple."""
     return tuple(m[i, 0] * v[0] + m[i, 1] * v[1] + m[i, 2] * v[2] for i in range(3))
 
 
-def _euler(inertia: np.ndarray, w_b, w_b_dot):
-    """Euler's equations in the body frame: I ẇ + w × I w (component triples)."""
+class _Roll:
+    """Rx(θ) for component triples: ``apply`` maps body to robot axes, ``apply_t`` back."""
+
+    def __init__(self, theta):
+        self.c, self.s = np.cos(theta), np.sin(theta)
+
+    def apply(self, v):
+        return (v[0], self.c * v[1] - self.s * v[2], self.s * v[1] + self.c * v[2])
+
+    def apply_t(self, v):
+        return (v[0], self.c * v[1] + self.s * v[2], -self.s * v[1] + self.c * v[2])
+
+
+def _euler(inertia: np.ndarray, rot: _Roll, w, w_dot):
+    """Ḣ = R (I ẇ_b + w_b × I w_b) with w_b = Rᵀ w, ẇ_b = Rᵀ ẇ (component triples)."""
+    w_b = rot.apply_t(w)
+    w_b_dot = rot.apply_t(w_dot)
     iw = _matvec(inertia, w_b)
     iwd = _matvec(inertia, w_b_dot)
     wx = _cross(w_b, iw)
-    return (iwd[0] + wx[0], iwd[1] + wx[1], iwd[2] + wx[2])
+    return rot.apply((iwd[0] + wx[0], iwd[1] + wx[1], iwd[2] + wx[2]))
 
 
 def body_loads(traj, robot):
@@ -67,8 +111,8 @@ def body_loads(traj, robot):
     traj : Trajectory
         Prescribed motion (n samples).
     robot : Robot
-        Mass properties of the bodies ``chassis``, ``upper``, ``wheel_left``,
-        ``wheel_right`` (nominal stance, robot frame).
+        Mass properties of the bodies ``upper``, ``leg_left``, ``leg_right``,
+        ``wheel_left``, ``wheel_right`` (nominal stance, robot frame).
 
     Returns
     -------
@@ -80,87 +124,80 @@ def body_loads(traj, robot):
     Notes
     -----
     The robot frame turns with Ω = (0, 0, ψ') and its origin accelerates by
-    a_O = (v', v ψ', 0). A point at r with velocity v_rel and acceleration
-    a_rel relative to that frame accelerates by
-    ``a_O + Ω' × r + Ω × (Ω × r) + 2 Ω × v_rel + a_rel``. A body whose axes are
-    R (body to robot axes) has ``Ḣ = R (I ẇ_b + w_b × I w_b)`` with
-    ``w_b = Rᵀ w`` and ``ẇ_b = Rᵀ ẇ``, ẇ the inertial rate of w = Ω + w_rel
-    expressed in robot axes, ``(d/dt)_robot w + Ω × w``.
+    a_O = (v' − ψ' v_lat, v_lat' + ψ' v, 0). A point at r with velocity v_rel
+    and acceleration a_rel relative to that frame accelerates by
+    ``a_O + Ω' × r + Ω × (Ω × r) + 2 Ω × v_rel + a_rel``; r, v_rel and a_rel of
+    every COM come from its position written as a :class:`~zmp_analysis._jets.Jet`
+    of the roll angle and the strokes. The body and the legs turn with
+    ``w = (θ', 0, ψ')``, inertial rate ``ẇ = (θ'', ψ' θ', ψ'')``; a wheel adds
+    its spin φ' about ``e_y = R e_y``: ``w + φ' e_y``, rate
+    ``ẇ + φ'' e_y + φ' (w × e_y)``.
     """
     psi_d = traj.yaw_rate_rad_s
     psi_dd = traj.yaw_acc_rad_s2
     psi_d2 = psi_d * psi_d
-    a_ox = traj.accel_m_s2
-    a_oy = traj.v_m_s * psi_d
+    v_lat = traj.v_lateral_m_s
+    a_ox = traj.accel_m_s2 - psi_d * v_lat
+    a_oy = traj.v_lateral_rate_m_s2 + traj.v_m_s * psi_d
 
-    def absolute_accel(r, v_rel, a_rel):
-        return (
+    theta = jets.Jet(traj.roll_rad, traj.roll_rate_rad_s, traj.roll_acc_rad_s2)
+    cos_t, sin_t = jets.cos(theta), jets.sin(theta)
+    rot = _Roll(traj.roll_rad)
+
+    def position(b, stroke=None):
+        """Robot-frame position of the body point b (a leg point if stroke is given) as jets."""
+        by, bz = jets.const(float(b[1])), jets.const(float(b[2]))
+        if stroke is not None:
+            bz = bz - stroke
+        return (jets.const(float(b[0])), by * cos_t - bz * sin_t, by * sin_t + bz * cos_t)
+
+    def absolute_accel(p):
+        r = tuple(np.asarray(c.v, float) for c in p)
+        v_rel = tuple(np.asarray(c.d, float) for c in p)
+        a_rel = tuple(np.asarray(c.dd, float) for c in p)
+        accel = (
             a_ox - psi_dd * r[1] - psi_d2 * r[0] - 2.0 * psi_d * v_rel[1] + a_rel[0],
             a_oy + psi_dd * r[0] - psi_d2 * r[1] + 2.0 * psi_d * v_rel[0] + a_rel[1],
             a_rel[2],
         )
+        return r, accel
 
-    loads = {}
-
-    # Chassis: rigid with the robot frame; w = Ω, ẇ = (0, 0, ψ'').
-    mp = robot.body_mass("chassis")
-    inertia = np.asarray(mp.inertia_com_kgm2, float)
-    r = tuple(float(x) for x in mp.com_m)
-    loads["chassis"] = (
-        mp.mass_kg,
-        r,
-        absolute_accel(r, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-        _euler(inertia, (0.0, 0.0, psi_d), (0.0, 0.0, psi_dd)),
-    )
-
-    # Upper body: roll θ about the x-axis line at the roll-axis height.
-    # w = (θ', 0, ψ'); ẇ = (θ'', 0, ψ'') + Ω × w = (θ'', ψ' θ', ψ'').
-    mp = robot.body_mass("upper")
-    inertia = np.asarray(mp.inertia_com_kgm2, float)
-    z_axis = float(robot.roll_axis_height_m)
-    c0 = np.asarray(mp.com_m, float) - np.array([0.0, 0.0, z_axis])
-    th, th_d, th_dd = traj.roll_rad, traj.roll_rate_rad_s, traj.roll_acc_rad_s2
-    c, s = np.cos(th), np.sin(th)
-    d = (c0[0], c * c0[1] - s * c0[2], s * c0[1] + c * c0[2])  # Rx(θ) c0
-    r = (d[0], d[1], z_axis + d[2])
-    v_rel = (0.0, -th_d * d[2], th_d * d[1])
-    th_d2 = th_d * th_d
-    a_rel = (0.0, -th_dd * d[2] - th_d2 * d[1], th_dd * d[1] - th_d2 * d[2])
+    th_d, th_dd = traj.roll_rate_rad_s, traj.roll_acc_rad_s2
     w = (th_d, 0.0, psi_d)
     w_dot = (th_dd, psi_d * th_d, psi_dd)
-    w_b = (w[0], c * w[1] + s * w[2], -s * w[1] + c * w[2])  # Rxᵀ w
-    w_b_dot = (w_dot[0], c * w_dot[1] + s * w_dot[2], -s * w_dot[1] + c * w_dot[2])
-    h_b = _euler(inertia, w_b, w_b_dot)
-    hdot = (h_b[0], c * h_b[1] - s * h_b[2], s * h_b[1] + c * h_b[2])  # Rx h_b
-    loads["upper"] = (mp.mass_kg, r, absolute_accel(r, v_rel, a_rel), hdot)
 
-    # Wheels: spin φ about the axle (y) through the hub.
-    # w = (0, φ', ψ'); ẇ = (0, φ'', ψ'') + Ω × w = (−ψ' φ', φ'', ψ'').
-    for side, phi, phi_d, phi_dd in (
-        ("left", traj.wheel_left_rad, traj.wheel_left_rad_s, traj.wheel_left_rad_s2),
-        ("right", traj.wheel_right_rad, traj.wheel_right_rad_s, traj.wheel_right_rad_s2),
-    ):
+    loads = {}
+    mp = robot.body_mass("upper")
+    r, a = absolute_accel(position(mp.com_m))
+    loads["upper"] = (mp.mass_kg, r, a, _euler(np.asarray(mp.inertia_com_kgm2, float), rot, w, w_dot))
+
+    e_y = (0.0, rot.c, rot.s)
+    for side in SIDES:
+        stroke = jets.Jet(
+            getattr(traj, f"actuator_{side}_m"),
+            getattr(traj, f"actuator_{side}_m_s"),
+            getattr(traj, f"actuator_{side}_m_s2"),
+        )
+        mp = robot.body_mass(f"leg_{side}")
+        r, a = absolute_accel(position(mp.com_m, stroke))
+        loads[f"leg_{side}"] = (mp.mass_kg, r, a, _euler(np.asarray(mp.inertia_com_kgm2, float), rot, w, w_dot))
+
         mp = robot.body_mass(f"wheel_{side}")
-        inertia = np.asarray(mp.inertia_com_kgm2, float)
-        hub = np.asarray(robot.wheel_hub_m(side), float)
-        c0 = np.asarray(mp.com_m, float) - hub
-        c, s = np.cos(phi), np.sin(phi)
-        d = (c * c0[0] + s * c0[2], c0[1], -s * c0[0] + c * c0[2])  # Ry(φ) c0
-        r = (hub[0] + d[0], hub[1] + d[1], hub[2] + d[2])
-        v_rel = (phi_d * d[2], 0.0, -phi_d * d[0])  # φ' ŷ × d
-        phi_d2 = phi_d * phi_d
-        a_rel = (phi_dd * d[2] - phi_d2 * d[0], 0.0, -phi_dd * d[0] - phi_d2 * d[2])
-        w_dot = (-psi_d * phi_d, phi_dd, psi_dd)
-        w_b = (-s * psi_d, phi_d, c * psi_d)  # Ryᵀ (0, φ', ψ')
-        w_b_dot = (c * w_dot[0] - s * w_dot[2], w_dot[1], s * w_dot[0] + c * w_dot[2])
-        h_b = _euler(inertia, w_b, w_b_dot)
-        hdot = (c * h_b[0] + s * h_b[2], h_b[1], -s * h_b[0] + c * h_b[2])  # Ry h_b
-        loads[f"wheel_{side}"] = (mp.mass_kg, r, absolute_accel(r, v_rel, a_rel), hdot)
+        r, a = absolute_accel(position(robot.wheel_hub_m(side), stroke))
+        spin_d = getattr(traj, f"wheel_{side}_rad_s")
+        spin_dd = getattr(traj, f"wheel_{side}_rad_s2")
+        w_wheel = tuple(w[k] + spin_d * e_y[k] for k in range(3))
+        w_x_ey = _cross(w, e_y)
+        w_wheel_dot = tuple(w_dot[k] + spin_dd * e_y[k] + spin_d * w_x_ey[k] for k in range(3))
+        # Axisymmetric wheel: its inertia in robot axes depends only on the axle's
+        # direction, so R = Rx(θ) stands for the wheel's rotation.
+        hdot = _euler(np.asarray(mp.inertia_com_kgm2, float), rot, w_wheel, w_wheel_dot)
+        loads[f"wheel_{side}"] = (mp.mass_kg, r, a, hdot)
     return loads
 
 
 def solve(traj, robot, gravity_m_s2: float = GRAVITY_M_S2) -> pd.DataFrame:
-    """Floor reaction forces from the momentum rates of all bodies.
+    """Floor reaction and actuator forces from the momentum rates of all bodies.
 
     Parameters
     ----------
@@ -174,49 +211,76 @@ def solve(traj, robot, gravity_m_s2: float = GRAVITY_M_S2) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        n rows: ``time_s``; normal forces ``fz_left_N``, ``fz_right_N``,
-        ``fz_rear_N`` on the robot from the floor [N]; longitudinal forces
-        ``fx_left_N``, ``fx_right_N`` [N]; the summed lateral force
-        ``fy_front_N`` [N]; the contact points ``contact_*_x_m``,
-        ``contact_*_y_m`` [m] (fixed in the robot frame); and the total wrench
+        n rows, robot-frame axes: ``time_s``; normal forces ``fz_left_N``,
+        ``fz_right_N``, ``fz_rear_N`` on the robot from the floor [N];
+        longitudinal forces ``fx_left_N``, ``fx_right_N`` [N]; the summed
+        lateral force ``fy_front_N`` [N]; the contact points
+        ``contact_*_x_m``, ``contact_*_y_m`` [m]; the ball-screw axial forces
+        ``actuator_force_left_N``, ``actuator_force_right_N`` [N] (positive
+        pushing the body up) and ``tau_id_Nm`` = (b/2)(F_L − F_R) [N m]; the
+        force of the upper body on each leg at the ball-screw joint
+        ``joint_{left,right}_f{x,y,z}_N`` [N]; and the total wrench
         ``force_x_N``, ``force_y_N``, ``force_z_N``, ``moment_x_Nm``,
-        ``moment_y_Nm``, ``moment_z_Nm`` about the origin, all in robot axes.
+        ``moment_y_Nm``, ``moment_z_Nm`` about the origin.
     """
     n = len(traj)
+    g = float(gravity_m_s2)
     force = [np.zeros(n), np.zeros(n), np.zeros(n)]
     moment = [np.zeros(n), np.zeros(n), np.zeros(n)]
-    for m, r, a, hd in body_loads(traj, robot).values():
-        f = (m * a[0], m * a[1], m * (a[2] + gravity_m_s2))
+    subsystem = {side: [np.zeros(n), np.zeros(n), np.zeros(n)] for side in SIDES}
+    for body, (m, r, a, hd) in body_loads(traj, robot).items():
+        f = (m * a[0], m * a[1], m * (a[2] + g))
         rf = _cross(r, f)
         for k in range(3):
             force[k] += f[k]
             moment[k] += rf[k] + hd[k]
+        side = body.rpartition("_")[2]
+        if side in subsystem:
+            for k in range(3):
+                subsystem[side][k] += f[k]
 
-    contacts = np.asarray(robot.contact_points_m, float)  # rows: left, right, rear
-    # Normal forces: A @ [fz_left, fz_right, fz_rear] = [F_z, M_x, M_y],
-    # rows Σ fz, Σ y fz, -Σ x fz.
-    a_inv = np.linalg.inv(np.vstack([np.ones(3), contacts[:, 1], -contacts[:, 0]]))
-    fz = _matvec(a_inv, (force[2], moment[0], moment[1]))
-    # Longitudinal forces of the front wheels: fx_l + fx_r = F_x and
-    # y_l fx_l + y_r fx_r = -M_z (the omni wheel carries no tangential force,
-    # and the lateral force of the front wheels at x = 0 has no yaw arm).
-    b_inv = np.linalg.inv(np.vstack([np.ones(2), -contacts[:2, 1]]))
-    fx = (b_inv[0, 0] * force[0] + b_inv[0, 1] * moment[2], b_inv[1, 0] * force[0] + b_inv[1, 1] * moment[2])
+    b = float(robot.track_m)
+    x_rear = float(robot.rear_contact_x_m)
+    cos_t, sin_t = np.cos(traj.roll_rad), np.sin(traj.roll_rad)
+    y_front = 0.5 * b / cos_t  # contacts at (0, ±y_front, 0)
+    # Normal forces: Σ fz = F_z, y_f (fz_l − fz_r) = M_x, −x_rear fz_rear = M_y.
+    fz_rear = -moment[1] / x_rear
+    front = force[2] - fz_rear
+    diff = moment[0] / y_front
+    fz_left, fz_right = 0.5 * (front + diff), 0.5 * (front - diff)
+    # Longitudinal: fx_l + fx_r = F_x and y_f (fx_r − fx_l) = M_z.
+    fx_diff = moment[2] / y_front
+    fx_left, fx_right = 0.5 * (force[0] - fx_diff), 0.5 * (force[0] + fx_diff)
+
+    axis = (0.0, -sin_t, cos_t)  # R e_z
+    fy_each = 0.5 * force[1]  # the even split (module notes)
+    contact_force = {"left": (fx_left, fy_each, fz_left), "right": (fx_right, fy_each, fz_right)}
+    columns = {}
+    actuator = {}
+    for side in SIDES:
+        joint = tuple(subsystem[side][k] - contact_force[side][k] for k in range(3))
+        actuator[side] = -_dot(axis, joint)
+        for k, name in enumerate("xyz"):
+            columns[f"joint_{side}_f{name}_N"] = joint[k] + np.zeros(n)
     out = pd.DataFrame(
         {
             "time_s": traj.time_s,
-            "fz_left_N": fz[0],
-            "fz_right_N": fz[1],
-            "fz_rear_N": fz[2],
-            "fx_left_N": fx[0],
-            "fx_right_N": fx[1],
+            "fz_left_N": fz_left,
+            "fz_right_N": fz_right,
+            "fz_rear_N": fz_rear,
+            "fx_left_N": fx_left,
+            "fx_right_N": fx_right,
             "fy_front_N": force[1],
-            "contact_left_x_m": contacts[0, 0],
-            "contact_left_y_m": contacts[0, 1],
-            "contact_right_x_m": contacts[1, 0],
-            "contact_right_y_m": contacts[1, 1],
-            "contact_rear_x_m": contacts[2, 0],
-            "contact_rear_y_m": contacts[2, 1],
+            "contact_left_x_m": 0.0,
+            "contact_left_y_m": y_front,
+            "contact_right_x_m": 0.0,
+            "contact_right_y_m": -y_front,
+            "contact_rear_x_m": x_rear,
+            "contact_rear_y_m": 0.0,
+            "actuator_force_left_N": actuator["left"],
+            "actuator_force_right_N": actuator["right"],
+            "tau_id_Nm": 0.5 * b * (actuator["left"] - actuator["right"]),
+            **columns,
             "force_x_N": force[0],
             "force_y_N": force[1],
             "force_z_N": force[2],

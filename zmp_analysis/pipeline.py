@@ -79,12 +79,19 @@ class Analysis:
         ``fz_right_N``, ``fz_rear_N`` [N]; ZMP ``zmp_x_m``, ``zmp_y_m`` [m] in the
         robot frame; support margin ``margin_m`` [m]; ``lift_off`` (bool);
         longitudinal forces ``fx_left_N``, ``fx_right_N`` and the front
-        axle's lateral force ``fy_front_N`` [N]; contact points;
-        the motion ``roll_rad``, ``roll_rate_rad_s``, ``roll_acc_rad_s2``,
-        ``v_m_s``, ``yaw_rate_rad_s``, ``lateral_accel_m_s2`` (v·ω);
-        ``tau_Nm`` and actuator strokes ``actuator_left_m``,
-        ``actuator_right_m`` [m] (from the log, interpolated, or from the roll
-        angle through the robot geometry when not logged).
+        axle's lateral force ``fy_front_N`` [N]; contact points; the
+        ball-screw axial forces ``actuator_force_left_N``,
+        ``actuator_force_right_N`` [N] (positive pushing the body up), the
+        roll moment of Eq. (1) ``tau_id_Nm`` = (d/2)(F_L − F_R) [N m] and the
+        force of the upper body on each leg at its ball-screw joint
+        ``joint_{left,right}_f{x,y,z}_N`` [N]; the motion ``roll_rad`` (the
+        model's roll, from the strokes), ``roll_logged_rad``,
+        ``roll_residual_rad`` (model − logged), ``roll_rate_rad_s``,
+        ``roll_acc_rad_s2``, ``v_m_s``, ``yaw_rate_rad_s``,
+        ``lateral_accel_m_s2`` (v·ω); the logged ``tau_Nm`` if any; the
+        strokes ``actuator_left_m``, ``actuator_right_m`` [m] (logged and
+        filtered, or from the roll through the inverse kinematics) and their
+        common part ``actuator_common_m`` [m], which the model leaves out.
     solve_seconds : float
         Wall time of the contact-force solve [s].
     """
@@ -173,7 +180,13 @@ def analyze(
     ts = forces.reset_index(drop=True).drop(columns=["fy_left_N", "fy_right_N"], errors="ignore")
     ts = pd.concat([ts, zmp.zmp_frame(ts)], axis=1)
     grid = traj.time_s
-    ts["roll_rad"] = traj.roll_rad
+    # The roll the model took from the strokes (the exudyn body's own when
+    # available), the logged roll and their difference: a consistency check
+    # of a log with both strokes and roll.
+    roll_model = ts.pop("roll_model_rad").to_numpy() if "roll_model_rad" in ts.columns else traj.roll_rad
+    ts["roll_rad"] = roll_model
+    ts["roll_logged_rad"] = traj.roll_logged_rad
+    ts["roll_residual_rad"] = roll_model - traj.roll_logged_rad
     ts["roll_rate_rad_s"] = traj.roll_rate_rad_s
     ts["roll_acc_rad_s2"] = traj.roll_acc_rad_s2
     ts["v_m_s"] = traj.v_m_s
@@ -182,12 +195,9 @@ def analyze(
     tau = _log_column_on_grid(log, "tau_Nm", grid)
     if tau is not None:
         ts["tau_Nm"] = tau
-    left = _log_column_on_grid(log, "actuator_left_m", grid)
-    right = _log_column_on_grid(log, "actuator_right_m", grid)
-    if left is None or right is None:
-        left, right = robot.actuator_strokes_m(traj.roll_rad)
-    ts["actuator_left_m"] = left
-    ts["actuator_right_m"] = right
+    ts["actuator_left_m"] = traj.actuator_left_m + traj.actuator_common_m
+    ts["actuator_right_m"] = traj.actuator_right_m + traj.actuator_common_m
+    ts["actuator_common_m"] = traj.actuator_common_m
     order = ["time_s", "fz_left_N", "fz_right_N", "fz_rear_N", "zmp_x_m", "zmp_y_m", "margin_m", "lift_off"]
     ts = ts[order + [c for c in ts.columns if c not in order]]
     return Analysis(log=log, robot=robot, options=options, trajectory=traj, timeseries=ts, solve_seconds=solve_seconds)

@@ -116,6 +116,7 @@ import exudyn.graphics as exu_graphics
 from exudyn.itemInterface import (
     LoadMassProportional,
     MarkerBodiesRelativeRotationCoordinate,
+    MarkerBodiesRelativeTranslationCoordinate,
     MarkerBodyMass,
     MarkerBodyPosition,
     MarkerBodyRigid,
@@ -124,6 +125,7 @@ from exudyn.itemInterface import (
     NodeRigidBodyEP,
     ObjectConnectorCoordinate,
     ObjectGround,
+    ObjectJointPrismaticX,
     ObjectJointRevoluteZ,
     ObjectJointRollingDisc,
     ObjectJointSpherical,
@@ -133,7 +135,7 @@ from exudyn.itemInterface import (
 )
 
 from .errors import ModelError, SolverError
-from .robot import GRAVITY_M_S2
+from .robot import BODIES, GRAVITY_M_S2
 
 __all__ = [
     "RESULT_COLUMNS",
@@ -160,12 +162,26 @@ RESULT_COLUMNS = (
     "contact_right_y_m",
     "contact_rear_x_m",
     "contact_rear_y_m",
-    "roll_moment_Nm",
+    "actuator_force_left_N",
+    "actuator_force_right_N",
+    "tau_id_Nm",
+    "joint_left_fx_N",
+    "joint_left_fy_N",
+    "joint_left_fz_N",
+    "joint_right_fx_N",
+    "joint_right_fy_N",
+    "joint_right_fz_N",
+    "roll_model_rad",
 )
 
+#: Rotation of the ball-screw joint frame in the body: its x axis (the sliding
+#: axis of ObjectJointPrismaticX) along the body z axis.
+_SCREW_FRAME = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+
 _BODY_COLORS = {
-    "chassis": (0.55, 0.55, 0.60, 1.0),
     "upper": (0.20, 0.45, 0.80, 1.0),
+    "leg_left": (0.55, 0.55, 0.60, 1.0),
+    "leg_right": (0.55, 0.55, 0.60, 1.0),
     "wheel_left": (0.15, 0.15, 0.15, 1.0),
     "wheel_right": (0.15, 0.15, 0.15, 1.0),
 }
@@ -357,9 +373,12 @@ def _check_trajectory(traj) -> int:
         raise ValueError(f"replay: trajectory dt_s must be finite and > 0, got {traj.dt_s!r}")
     for name in (
         "time_s",
-        "roll_rad",
-        "roll_rate_rad_s",
-        "roll_acc_rad_s2",
+        "actuator_left_m",
+        "actuator_right_m",
+        "actuator_left_m_s",
+        "actuator_right_m_s",
+        "actuator_left_m_s2",
+        "actuator_right_m_s2",
         "wheel_left_rad",
         "wheel_right_rad",
         "wheel_left_rad_s",
@@ -430,6 +449,7 @@ class ReplayModel:
     drives: dict
     contacts: dict
     sensors: dict
+    track_m: float
     _offsets: dict = field(repr=False)
     sensor_data: dict = field(default_factory=dict)
     solver_statistics: dict = field(default_factory=dict)
@@ -470,7 +490,7 @@ class ReplayModel:
         mbs = self.mbs
         dt = self.dt_s
         last = self.preroll_steps + self.n_samples - 1  # index of the last sample = number of steps
-        offsets = [(self.drives[name], self._offsets[name]) for name in ("roll", "wheel_left", "wheel_right")]
+        offsets = [(self.drives[name], self._offsets[name]) for name in self._offsets]
         every = int(settings.progress_every_steps)
         state = {"step": 0, "error": None}
         set_parameter = mbs.SetObjectParameter
@@ -540,39 +560,68 @@ class ReplayModel:
                     f"exudyn replay: sensor {name} stored {values.shape[0]} rows for {n} samples "
                     "(expected one per sample)"
                 )
-        origin = data["origin"][:, 1:4]
-        rot = data["chassis_rotation"][:, 1:10].reshape(n, 3, 3)  # row-major A: body -> global
+        rot = data["upper_rotation"][:, 1:10].reshape(n, 3, 3)  # row-major A: body -> global
         ez = np.array([0.0, 0.0, 1.0])
+        # Robot frame: origin midway between the front contacts, x along the
+        # heading (the body x axis, horizontal: the body only rolls about it).
+        heading = rot[:, :, 0].copy()
+        heading[:, 2] = 0.0
+        heading /= np.linalg.norm(heading, axis=1, keepdims=True)
+        frame = np.stack([heading, np.cross(ez, heading), np.broadcast_to(ez, heading.shape)], axis=2)
+        contact = {side: data[f"contact_{side}"][:, 1:4] for side in ("left", "right")}
+        origin = 0.5 * (contact["left"] + contact["right"])
 
-        def to_robot(points):
-            return np.einsum("nji,nj->ni", rot, points - origin)
+        def to_robot(vectors, points=False):
+            return np.einsum("nji,nj->ni", frame, vectors - origin if points else vectors)
 
         out = {"time_s": np.asarray(self.time_s, float)}
+        roll = np.arctan2(rot[:, 2, 1], rot[:, 2, 2])
+        out["roll_model_rad"] = roll
         # The discs' joint frame: longitudinal w2 = axle x floor normal,
-        # lateral = normal x w2; both axles are the chassis y axis.
+        # lateral = normal x w2; both axles are the body y axis.
         axle = rot[:, :, 1]
         w2 = np.cross(axle, ez)
         w2 /= np.linalg.norm(w2, axis=1, keepdims=True)
         w_lat = np.cross(ez, w2)
         for side in ("left", "right"):
             f = data[f"force_{side}"][:, 1:4]  # [lateral, longitudinal, normal] on the wheel
-            f_global = f[:, [0]] * w_lat + f[:, [1]] * w2 + f[:, [2]] * ez
-            f_robot = np.einsum("nji,nj->ni", rot, f_global)
+            f_robot = to_robot(f[:, [0]] * w_lat + f[:, [1]] * w2 + f[:, [2]] * ez)
             out[f"fz_{side}_N"] = f[:, 2]
             out[f"fx_{side}_N"] = f_robot[:, 0]
             out[f"fy_{side}_N"] = f_robot[:, 1]
-            p = to_robot(data[f"contact_{side}"][:, 1:4])
+            p = to_robot(contact[side], points=True)
             out[f"contact_{side}_x_m"] = p[:, 0]
             out[f"contact_{side}_y_m"] = p[:, 1]
         # Rear joint: force on its marker 0 (the ground), global axes.
         out["fz_rear_N"] = -data["force_rear"][:, 3]
-        p = to_robot(data["contact_rear"][:, 1:4])
+        p = to_robot(data["contact_rear"][:, 1:4], points=True)
         out["contact_rear_x_m"] = p[:, 0]
         out["contact_rear_y_m"] = p[:, 1]
         out["fy_front_N"] = out["fy_left_N"] + out["fy_right_N"]
-        # The connector force is the moment the drive takes from the upper
-        # body; the actuator moment on the upper body is its negative.
-        out["roll_moment_Nm"] = -data["roll_drive"][:, 1]
+        # Ball screws. The stroke drive's connector force is the constraint
+        # force along the stroke coordinate taken from the leg; its negative
+        # is the axial force, positive pushing the leg down and the body up.
+        # The prismatic joint's ForceLocal is the rest of the force between
+        # upper body and leg. Both follow from the constraint choice that puts the whole
+        # front lateral force on the left wheel; they are re-expressed for the
+        # even split (fy_front/2 per wheel, see newton_euler): moving a
+        # lateral force df onto a wheel changes the force of the body on its
+        # leg by -df and the axial force by -e·df, e = R e_z the screw axis.
+        sin_t, cos_t = np.sin(roll), np.cos(roll)
+        even = 0.5 * out["fy_front_N"]
+        for side in ("left", "right"):
+            axial = -data[f"stroke_{side}"][:, 1]
+            # ForceLocal: joint-frame components (_SCREW_FRAME in the body) of
+            # the force on the body side; the leg receives its negative.
+            local_f = -data[f"screw_{side}"][:, 1:4] @ _SCREW_FRAME.T
+            joint_perp = np.einsum("nij,nj->ni", rot, local_f)
+            joint = to_robot(joint_perp) - axial[:, None] * np.stack([np.zeros(n), -sin_t, cos_t], axis=1)
+            df = even - out[f"fy_{side}_N"]
+            out[f"actuator_force_{side}_N"] = axial - sin_t * df
+            out[f"joint_{side}_fx_N"] = joint[:, 0]
+            out[f"joint_{side}_fy_N"] = joint[:, 1] - df
+            out[f"joint_{side}_fz_N"] = joint[:, 2]
+        out["tau_id_Nm"] = 0.5 * self.track_m * (out["actuator_force_left_N"] - out["actuator_force_right_N"])
         return pd.DataFrame({name: out[name] for name in RESULT_COLUMNS})
 
 
@@ -611,33 +660,35 @@ def _start_derivative(values, dt: float) -> float:
 def _extended_drive(traj, pre: int) -> tuple[dict, dict]:
     """Drive samples with ``pre`` samples prepended, and the state at the start.
 
-    Before the first sample (``s = -pre dt ... -dt``) the roll angle follows
-    its third-order Taylor polynomial at the first sample and the spin rates
-    their second-order one; the highest derivative (roll jerk, spin
-    jerk) is a one-sided difference of the trajectory's accelerations. The
-    extension thus joins the trajectory with continuous angle, rate,
-    acceleration and jerk: a jerk jump at the junction would restart a
-    (smaller) generalized-alpha transient there.
+    Before the first sample (``s = -pre dt ... -dt``) each stroke follows its
+    third-order Taylor polynomial at the first sample and the spin rates their
+    second-order one; the highest derivative (stroke jerk, spin jerk) is a
+    one-sided difference of the trajectory's accelerations. The extension thus
+    joins the trajectory with continuous stroke, rate, acceleration and jerk: a
+    jerk jump at the junction would restart a (smaller) generalized-alpha
+    transient there.
 
     Returns
     -------
     drive : dict of str to (pre + n,) ndarray
-        ``roll`` [rad], ``wheel_left``, ``wheel_right`` [rad/s], one value per
-        step end (index 0 = start of the pre-roll).
+        ``stroke_left``, ``stroke_right`` [m], ``wheel_left``, ``wheel_right``
+        [rad/s], one value per step end (index 0 = start of the pre-roll).
     start : dict of str to float
-        ``roll_rate_rad_s`` and the wheel angles ``wheel_left_rad``,
-        ``wheel_right_rad`` at index 0.
+        At index 0: the stroke rates ``stroke_{side}_m_s`` [m/s] and the wheel
+        angles ``wheel_{side}_rad`` [rad].
     """
     dt = float(traj.dt_s)
     s = -dt * np.arange(pre, 0, -1, dtype=float)
     s0 = -dt * pre
-    acc = np.asarray(traj.roll_acc_rad_s2, float)
-    th, th_d, th_dd = float(traj.roll_rad[0]), float(traj.roll_rate_rad_s[0]), float(acc[0])
-    th_ddd = _start_derivative(acc, dt)
-    roll_before = th + th_d * s + th_dd * s**2 / 2.0 + th_ddd * s**3 / 6.0
-    drive = {"roll": np.concatenate([roll_before, np.asarray(traj.roll_rad, float)])}
-    start = {"roll_rate_rad_s": th_d + th_dd * s0 + th_ddd * s0**2 / 2.0}
+    drive, start = {}, {}
     for side in ("left", "right"):
+        acc = np.asarray(getattr(traj, f"actuator_{side}_m_s2"), float)
+        x = np.asarray(getattr(traj, f"actuator_{side}_m"), float)
+        x0, x_d = float(x[0]), float(getattr(traj, f"actuator_{side}_m_s")[0])
+        x_dd, x_ddd = float(acc[0]), _start_derivative(acc, dt)
+        before = x0 + x_d * s + x_dd * s**2 / 2.0 + x_ddd * s**3 / 6.0
+        drive[f"stroke_{side}"] = np.concatenate([before, x])
+        start[f"stroke_{side}_m_s"] = x_d + x_dd * s0 + x_ddd * s0**2 / 2.0
         rate = np.asarray(getattr(traj, f"wheel_{side}_rad_s"), float)
         spin_acc = np.asarray(getattr(traj, f"wheel_{side}_rad_s2"), float)
         w, w_d, w_dd = float(rate[0]), float(spin_acc[0]), _start_derivative(spin_acc, dt)
@@ -660,23 +711,21 @@ def build_model(
     Parameters
     ----------
     robot : Robot
-        Robot description: ``body_mass(body)`` for the bodies ``chassis``,
-        ``upper``, ``wheel_left``, ``wheel_right``; ``wheel_radius_m``,
-        ``track_m``, ``rear_contact_x_m``, ``roll_axis_height_m``,
-        ``wheel_hub_m(side)``; ``parts`` (with ``body`` and ``mesh``) for
-        graphics.
+        Robot description: ``body_mass(body)`` for the bodies of
+        :data:`~zmp_analysis.robot.BODIES`; ``wheel_radius_m``, ``track_m``,
+        ``rear_contact_x_m``, ``wheel_hub_m(side)``, ``leg_lower_m`` (the
+        ball-screw axes); ``parts`` (with ``body`` and ``mesh``) for graphics.
     traj : Trajectory
-        Prescribed motion on a uniform grid of ``dt_s`` [s]: roll angle (and
-        its rate and acceleration for the start), wheel spin rates (and their
-        rates for the start) and the pose ``(x_m, y_m, yaw_rad)`` of the first
-        sample. The chassis velocity and yaw rate follow from the wheel rates
-        through the rolling constraints (``v = r (ωL + ωR)/2``,
-        ``ω = r (ωR − ωL)/b``), so the start is consistent with them.
+        Prescribed motion on a uniform grid of ``dt_s`` [s]: the strokes (with
+        their rates and accelerations for the start), wheel spin rates (and
+        their rates for the start) and the pose ``(x_m, y_m, yaw_rad)`` of the
+        first sample. The start velocities follow the rolling constraints of
+        :func:`zmp_analysis.kinematics.drive_rates`, so the start is consistent.
     preroll_steps : int, optional
         Steps integrated before the first sample (default
         ``ReplaySettings().preroll_steps``). The drive is extended backwards
-        by its Taylor polynomial at the first sample (roll angle cubic, spin
-        rates quadratic), so angle, rate, acceleration and jerk are
+        by its Taylor polynomial at the first sample (strokes cubic, spin
+        rates quadratic), so stroke, rate, acceleration and jerk are
         continuous at the first sample; the model starts in the extension's
         state, with the pose of the first sample (the floor is flat, so the
         robot-frame results do not depend on the pose). Generalized-alpha's
@@ -688,9 +737,9 @@ def build_model(
         Attach the part meshes to the bodies as exudyn graphics data (only
         needed for rendering; costs time for fine meshes).
     diagnostics : bool, default False
-        Also record the upper body's rotation matrix (``upper_rotation``) and
-        the chassis angular velocity (``chassis_angular_velocity``) and origin
-        velocity (``origin_velocity``), for checking the drive.
+        Also record the upper body's angular velocity (``upper_angular_velocity``)
+        and the velocity of its nominal origin (``origin_velocity``), for
+        checking the drive.
     gravity_m_s2 : float
         Gravitational acceleration [m/s^2], acting along −z.
 
@@ -708,9 +757,9 @@ def build_model(
             f"replay: robot needs wheel_radius_m > 0, track_m > 0 and rear_contact_x_m < 0, "
             f"got {r!r}, {b!r}, {x_rear!r}"
         )
-    axis_point = np.array([0.0, 0.0, float(robot.roll_axis_height_m)])
     hubs = {side: np.asarray(robot.wheel_hub_m(side), float) for side in ("left", "right")}
-    mass = {body: robot.body_mass(body) for body in ("chassis", "upper", "wheel_left", "wheel_right")}
+    screw_points = {side: np.asarray(robot.leg_lower_m[k], float) for k, side in enumerate(("left", "right"))}
+    mass = {body: robot.body_mass(body) for body in BODIES}
 
     sc = exu.SystemContainer()
     mbs = sc.AddSystem()
@@ -726,42 +775,53 @@ def build_model(
     pre = int(preroll_steps)
     drive, start = _extended_drive(traj, pre)
 
-    # Initial state at the start of the pre-roll, in the world frame.
-    rz = _rot_z(float(traj.yaw_rad[0]))
-    origin0 = np.array([float(traj.x_m[0]), float(traj.y_m[0]), 0.0])
+    # State at the start of the pre-roll. Robot frame F: origin midway between
+    # the front contacts, x along the heading; the body is Rx(θ) in F.
+    stroke0 = {side: float(drive[f"stroke_{side}"][0]) for side in ("left", "right")}
+    stroke_rate0 = {side: float(start[f"stroke_{side}_m_s"]) for side in ("left", "right")}
+    q = (stroke0["left"] - stroke0["right"]) / b
+    theta0 = math.atan(q)
+    theta_rate0 = (stroke_rate0["left"] - stroke_rate0["right"]) / b / (1.0 + q * q)
+    spin0 = {"left": drive["wheel_left"][0], "right": drive["wheel_right"][0]}
     phi0 = {"left": start["wheel_left_rad"], "right": start["wheel_right_rad"]}
-    phi_rate0 = {"left": drive["wheel_left"][0], "right": drive["wheel_right"][0]}
-    v_origin = r * 0.5 * (phi_rate0["left"] + phi_rate0["right"]) * rz[:, 0]
-    omega_chassis = np.array([0.0, 0.0, r * (phi_rate0["right"] - phi_rate0["left"]) / b])
-    theta0 = drive["roll"][0]
-    theta_rate0 = start["roll_rate_rad_s"]
+    v0 = r * 0.5 * (spin0["left"] + spin0["right"])
+    yaw_rate0 = r * math.cos(theta0) * (spin0["right"] - spin0["left"]) / b
+    v_lat0 = -0.5 * b * math.sin(theta0) / math.cos(theta0) ** 2 * theta_rate0
+    rz = _rot_z(float(traj.yaw_rad[0]))
+    rx = _rot_x(theta0)
+    origin0 = np.array([float(traj.x_m[0]), float(traj.y_m[0]), 0.0])
+    omega_frame = np.array([0.0, 0.0, yaw_rate0])  # F's angular velocity (F axes)
+    omega_body = np.array([theta_rate0, 0.0, yaw_rate0])  # upper body and legs (F axes)
+    ez = np.array([0.0, 0.0, 1.0])
 
-    def world(point_robot):
-        return origin0 + rz @ point_robot
+    def state_of(point_body, stroke=0.0, stroke_rate=0.0):
+        """World position and velocity of a body point displaced by -stroke along body z."""
+        rel = np.asarray(point_body, float) - stroke * ez
+        r_f = rx @ rel
+        rdot_f = np.cross([theta_rate0, 0.0, 0.0], r_f) - stroke_rate * (rx @ ez)
+        vel_f = np.array([v0, v_lat0, 0.0]) + np.cross(omega_frame, r_f) + rdot_f
+        return origin0 + rz @ r_f, rz @ vel_f
 
-    def velocity_of_robot_point(point_robot):
-        return v_origin + np.cross(omega_chassis, rz @ point_robot)
-
-    # (body name) -> (reference point at nominal stance, rotation at start, position, velocity, angular velocity)
+    # (body) -> (reference point at nominal stance, rotation, position, velocity, angular velocity), world
     placement = {}
-    c_chassis = np.asarray(mass["chassis"].com_m, float)
-    placement["chassis"] = (c_chassis, rz, world(c_chassis), velocity_of_robot_point(c_chassis), omega_chassis)
     c_upper = np.asarray(mass["upper"].com_m, float)
-    rot_upper = rz @ _rot_x(theta0)
-    omega_upper = omega_chassis + theta_rate0 * rz[:, 0]
-    arm = rot_upper @ (c_upper - axis_point)
-    placement["upper"] = (
-        c_upper,
-        rot_upper,
-        world(axis_point) + arm,
-        velocity_of_robot_point(axis_point) + np.cross(omega_upper, arm),
-        omega_upper,
-    )
+    placement["upper"] = (c_upper, rz @ rx, *state_of(c_upper), rz @ omega_body)
     for side in ("left", "right"):
+        c_leg = np.asarray(mass[f"leg_{side}"].com_m, float)
+        placement[f"leg_{side}"] = (
+            c_leg,
+            rz @ rx,
+            *state_of(c_leg, stroke0[side], stroke_rate0[side]),
+            rz @ omega_body,
+        )
         hub = hubs[side]
-        rot_w = rz @ _rot_y(phi0[side])
-        omega_w = omega_chassis + phi_rate0[side] * rz[:, 1]
-        placement[f"wheel_{side}"] = (hub, rot_w, world(hub), velocity_of_robot_point(hub), omega_w)
+        omega_w = omega_body + spin0[side] * (rx @ np.array([0.0, 1.0, 0.0]))
+        placement[f"wheel_{side}"] = (
+            hub,
+            rz @ rx @ _rot_y(phi0[side]),
+            *state_of(hub, stroke0[side], stroke_rate0[side]),
+            rz @ omega_w,
+        )
 
     parts_by_body: dict[str, list] = {}
     if graphics:
@@ -770,7 +830,7 @@ def build_model(
 
     bodies = {}
     ref_points = {}
-    for name in ("chassis", "upper", "wheel_left", "wheel_right"):
+    for name in BODIES:
         mp = mass[name]
         ref, rot, pos, vel, omega = placement[name]
         ep = _euler_parameters(rot)
@@ -808,53 +868,68 @@ def build_model(
         bodies[name] = obj
         ref_points[name] = ref
 
-    def rigid_marker(body, point_robot, rotation=None):
-        local = np.asarray(point_robot, float) - ref_points[body]
+    def local(body, point_body, stroke=0.0):
+        """Body-local coordinates of a nominal-stance point (legs and wheels start displaced)."""
+        return list(np.asarray(point_body, float) - ref_points[body])
+
+    def rigid_marker(body, point_body, rotation=None):
         if rotation is None:
-            return mbs.AddMarker(MarkerBodyRigid(bodyNumber=bodies[body], localPosition=list(local)))
+            return mbs.AddMarker(MarkerBodyRigid(bodyNumber=bodies[body], localPosition=local(body, point_body)))
         return mbs.AddMarker(
-            MarkerBodyRigid(bodyNumber=bodies[body], localHT=exu.HT(rotation=rotation, translation=list(local)))
+            MarkerBodyRigid(bodyNumber=bodies[body], localHT=exu.HT(rotation=rotation, translation=local(body, point_body)))
         )
 
-    # Roll joint: the joint's z axis along the body x axis (rotation about y by +pi/2).
-    z_to_x = _rot_y(0.5 * math.pi)
-    mbs.AddObject(
-        ObjectJointRevoluteZ(
-            name="roll_joint",
-            markerNumbers=[rigid_marker("chassis", axis_point, z_to_x), rigid_marker("upper", axis_point, z_to_x)],
-        )
-    )
-    m_roll = mbs.AddMarker(
-        MarkerBodiesRelativeRotationCoordinate(bodyNumbers=[bodies["chassis"], bodies["upper"]], axis0=[1.0, 0.0, 0.0])
-    )
-    drives = {
-        "roll": mbs.AddObject(
-            ObjectConnectorCoordinate(name="roll_drive", markerNumbers=[m_ground_coord, m_roll], offset=theta0)
-        )
-    }
-
-    # Wheel joints: the joint's z axis along the body y axis (rotation about x by -pi/2).
-    z_to_y = _rot_x(-0.5 * math.pi)
+    drives = {}
+    joints = {}
     contacts = {}
+    x_to_z = _SCREW_FRAME  # the prismatic joint slides along its marker-0 x axis
+    z_to_y = _rot_x(-0.5 * math.pi)  # the revolute joint turns about its z axis
     for side in ("left", "right"):
-        wheel = f"wheel_{side}"
+        leg, wheel = f"leg_{side}", f"wheel_{side}"
+        point = screw_points[side]
+        # Ball screw: prismatic joint along the body z axis, the stroke
+        # prescribed at position level. The leg starts displaced by the first
+        # stroke, so its marker sits at the nominal point shifted with it.
+        joints[side] = mbs.AddObject(
+            ObjectJointPrismaticX(
+                name=f"screw_{side}",
+                markerNumbers=[
+                    rigid_marker("upper", point, x_to_z),
+                    mbs.AddMarker(
+                        MarkerBodyRigid(
+                            bodyNumber=bodies[leg],
+                            localHT=exu.HT(rotation=x_to_z, translation=local(leg, point)),
+                        )
+                    ),
+                ],
+            )
+        )
+        m_stroke = mbs.AddMarker(
+            MarkerBodiesRelativeTranslationCoordinate(
+                bodyNumbers=[bodies["upper"], bodies[leg]],
+                localPosition0=local("upper", point),
+                localPosition1=local(leg, point),
+                axis0=[0.0, 0.0, -1.0],
+            )
+        )
+        drives[f"stroke_{side}"] = mbs.AddObject(
+            ObjectConnectorCoordinate(name=f"stroke_{side}_drive", markerNumbers=[m_ground_coord, m_stroke], offset=stroke0[side])
+        )
         hub = hubs[side]
         mbs.AddObject(
             ObjectJointRevoluteZ(
                 name=f"{wheel}_joint",
-                markerNumbers=[rigid_marker("chassis", hub, z_to_y), rigid_marker(wheel, hub, z_to_y)],
+                markerNumbers=[rigid_marker(leg, hub, z_to_y), rigid_marker(wheel, hub, z_to_y)],
             )
         )
         m_spin = mbs.AddMarker(
-            MarkerBodiesRelativeRotationCoordinate(
-                bodyNumbers=[bodies["chassis"], bodies[wheel]], axis0=[0.0, 1.0, 0.0]
-            )
+            MarkerBodiesRelativeRotationCoordinate(bodyNumbers=[bodies[leg], bodies[wheel]], axis0=[0.0, 1.0, 0.0])
         )
         drives[wheel] = mbs.AddObject(
             ObjectConnectorCoordinate(
                 name=f"{wheel}_drive",
                 markerNumbers=[m_ground_coord, m_spin],
-                offset=phi_rate0[side],
+                offset=spin0[side],
                 velocityLevel=True,
             )
         )
@@ -872,17 +947,13 @@ def build_model(
     # Only the global z translation: a spherical joint with one constrained
     # axis on position markers. It constrains the same as ObjectJointGeneric
     # with constrainedAxes [0,0,1,0,0,0] (identical forces) but its residual
-    # is cheaper (no orientation terms): about 8 % of a Newton iteration.
+    # is cheaper (no orientation terms).
     contacts["rear"] = mbs.AddObject(
         ObjectJointSpherical(
             name="contact_rear",
             markerNumbers=[
                 mbs.AddMarker(MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0])),
-                mbs.AddMarker(
-                    MarkerBodyPosition(
-                        bodyNumber=bodies["chassis"], localPosition=list(rear_point - ref_points["chassis"])
-                    )
-                ),
+                mbs.AddMarker(MarkerBodyPosition(bodyNumber=bodies["upper"], localPosition=local("upper", rear_point))),
             ],
             constrainedAxes=[0, 0, 1],
         )
@@ -895,12 +966,11 @@ def build_model(
             SensorObject(objectNumber=obj, outputVariableType=kind, storeInternal=True, writeToFile=False)
         )
 
-    def body_sensor(body, point_robot, kind):
-        local = np.asarray(point_robot, float) - ref_points[body]
+    def body_sensor(body, point_body, kind):
         return mbs.AddSensor(
             SensorBody(
                 bodyNumber=bodies[body],
-                localPosition=list(local),
+                localPosition=local(body, point_body),
                 outputVariableType=kind,
                 storeInternal=True,
                 writeToFile=False,
@@ -908,21 +978,18 @@ def build_model(
         )
 
     sensors = {
-        "force_left": object_sensor(contacts["left"], ovt.ForceLocal),
-        "force_right": object_sensor(contacts["right"], ovt.ForceLocal),
         "force_rear": object_sensor(contacts["rear"], ovt.Force),
-        "contact_left": object_sensor(contacts["left"], ovt.Position),
-        "contact_right": object_sensor(contacts["right"], ovt.Position),
-        "contact_rear": body_sensor("chassis", rear_point, ovt.Position),
-        "origin": body_sensor("chassis", np.zeros(3), ovt.Position),
-        "chassis_rotation": body_sensor("chassis", np.zeros(3), ovt.RotationMatrix),
-        "roll_drive": object_sensor(drives["roll"], ovt.Force),
+        "contact_rear": body_sensor("upper", rear_point, ovt.Position),
+        "upper_rotation": body_sensor("upper", ref_points["upper"], ovt.RotationMatrix),
     }
-
+    for side in ("left", "right"):
+        sensors[f"force_{side}"] = object_sensor(contacts[side], ovt.ForceLocal)
+        sensors[f"contact_{side}"] = object_sensor(contacts[side], ovt.Position)
+        sensors[f"stroke_{side}"] = object_sensor(drives[f"stroke_{side}"], ovt.Force)
+        sensors[f"screw_{side}"] = object_sensor(joints[side], ovt.ForceLocal)
     if diagnostics:
-        sensors["upper_rotation"] = body_sensor("upper", ref_points["upper"], ovt.RotationMatrix)
-        sensors["chassis_angular_velocity"] = body_sensor("chassis", ref_points["chassis"], ovt.AngularVelocity)
-        sensors["origin_velocity"] = body_sensor("chassis", np.zeros(3), ovt.Velocity)
+        sensors["upper_angular_velocity"] = body_sensor("upper", ref_points["upper"], ovt.AngularVelocity)
+        sensors["origin_velocity"] = body_sensor("upper", np.zeros(3), ovt.Velocity)
 
     mbs.Assemble()
     offsets = {name: values.tolist() for name, values in drive.items()}
@@ -937,6 +1004,7 @@ def build_model(
         drives=drives,
         contacts=contacts,
         sensors=sensors,
+        track_m=b,
         _offsets=offsets,
     )
 

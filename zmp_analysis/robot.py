@@ -57,8 +57,10 @@ __all__ = [
 GRAVITY_M_S2 = 9.81
 """Standard gravity used throughout the toolkit [m/s^2]."""
 
-BODIES = ("chassis", "upper", "wheel_left", "wheel_right")
-"""Rigid bodies of the replay model, in model order."""
+BODIES = ("upper", "leg_left", "leg_right", "wheel_left", "wheel_right")
+"""Rigid bodies of the replay model (paper Fig. 17), in model order: the upper
+body, the two legs that the ball-screw actuators move along the body z axis, and
+the two wheels revolute on the legs."""
 
 DEFAULT_SECTIONS = 128
 """Default number of sides of a meshed cylinder.
@@ -366,12 +368,27 @@ class Robot:
         """(2, 3) float: upper leg ends on the upper body at θ = 0, rows left, right [m]."""
         return np.array([self.params["leg_left_upper_m"]["value"], self.params["leg_right_upper_m"]["value"]], float)
 
-    def actuator_strokes_m(self, roll_rad: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Ball-screw strokes from the nominal stance for a roll angle.
+    @property
+    def actuator_axis_y_m(self) -> float:
+        """Lateral offset of the ball-screw axes, ±y [m] (they lie in the wheel planes)."""
+        return 0.5 * self.track_m
 
-        The upper leg end rotates with the upper body about the roll axis, the
-        lower end is fixed on the wheel carrier; the stroke is the change of the
-        distance between the two ends (positive = extension).
+    def actuator_strokes_m(self, roll_rad: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ball-screw strokes that give a roll angle: the robot's inverse kinematics.
+
+        Each front wheel sits on a leg that its ball screw moves along the body z
+        axis; the stroke is the leg's extension (toward −z of the body) from the
+        nominal stance. The body rests on the three contacts: the front wheel
+        contacts, the lowest points of the wheels (which tilt with the body), are
+        the body points ``(0, ±d/2, −s)``, and the rear contact is the body point
+        ``(x_rear, 0, 0)``. All three on the floor give
+
+        ``tan θ = (s_L − s_R) / d`` and ``tan φ = c cos θ / x_rear``
+
+        for the roll θ and the pitch φ, with ``c = (s_L + s_R)/2`` the common
+        stroke. The strokes returned are the antisymmetric pair, which rolls
+        the body about the floor line through the front contacts' midpoint
+        without pitch or heave.
 
         Parameters
         ----------
@@ -381,29 +398,15 @@ class Robot:
         Returns
         -------
         left_m, right_m : ndarray, shape of ``roll_rad``
-            Stroke of the left and right actuator [m]; 0 at θ = 0.
-
-        Notes
-        -----
-        With the upper end u, the lower end q and the axis point a, the rotated
-        end is ``a + Rx(θ)(u − a)`` with ``Rx(θ)`` mapping (y, z) to
-        (y cosθ − z sinθ, y sinθ + z cosθ). For a vertical leg at lateral offset y
-        the stroke is ``y θ`` to first order: θ > 0 extends the left leg (y > 0)
-        and shortens the right one.
+            Stroke of the left and right actuator [m], ``±(d/2) tan θ``;
+            θ > 0 (top toward −y) extends the left leg.
         """
-        theta = np.asarray(roll_rad, dtype=float)
-        c = np.cos(theta)[..., None]
-        s = np.sin(theta)[..., None]
-        a_y, a_z = 0.0, self.roll_axis_height_m
-        strokes = []
-        for lower, upper in zip(self.leg_lower_m, self.leg_upper_m):
-            uy, uz = upper[1] - a_y, upper[2] - a_z
-            rotated = np.concatenate(
-                [np.full_like(c, upper[0]), a_y + uy * c - uz * s, a_z + uy * s + uz * c], axis=-1
-            )
-            length = np.linalg.norm(rotated - lower, axis=-1)
-            strokes.append(length - float(np.linalg.norm(upper - lower)))
-        return strokes[0], strokes[1]
+        half = self.actuator_axis_y_m * np.tan(np.asarray(roll_rad, dtype=float))
+        return half, -half
+
+    def roll_from_strokes_rad(self, left_m, right_m) -> np.ndarray:
+        """Roll angle θ = atan((s_L − s_R)/d) the strokes give [rad] (forward kinematics)."""
+        return np.arctan((np.asarray(left_m, float) - np.asarray(right_m, float)) / self.track_m)
 
     # -- reporting -----------------------------------------------------------
     def summary(self) -> dict[str, Any]:
@@ -740,6 +743,22 @@ def _check_geometry(robot: Robot) -> None:
                     f"z={centre[2]:.6g} m, radius {0.5 * (hi[2] - lo[2]):.6g} m) does not match "
                     f"hub (0, {hub[1]:+.6g}, {r:.6g}) m from track_m/wheel_radius_m"
                 )
+    # The replay's kinematics (Robot.actuator_strokes_m) need each ball-screw
+    # axis parallel to the body z axis in its wheel plane, through the hub.
+    for k, side in enumerate(("left", "right")):
+        lower, upper = robot.leg_lower_m[k], robot.leg_upper_m[k]
+        y_plane = _side_sign(side) * robot.actuator_axis_y_m
+        for key, end in ((f"leg_{side}_lower_m", lower), (f"leg_{side}_upper_m", upper)):
+            if abs(end[0]) > _WHEEL_GEOMETRY_TOL_M or abs(end[1] - y_plane) > _WHEEL_GEOMETRY_TOL_M:
+                raise ModelError(
+                    f"{robot.path}: params.{key}: the ball-screw axis must pass through the hub, at "
+                    f"x = 0 and y = {y_plane:+.6g} m (track_m/2), got ({end[0]:.6g}, {end[1]:.6g}) m"
+                )
+        if not upper[2] > lower[2]:
+            raise ModelError(
+                f"{robot.path}: params.leg_{side}_upper_m: upper end (z = {upper[2]:.6g} m) must lie "
+                f"above the lower end (z = {lower[2]:.6g} m)"
+            )
 
 
 # ---------------------------------------------------------------------------
