@@ -85,3 +85,58 @@ def test_cutoff_above_nyquist_is_rejected():
     t = np.arange(0, 1.0, 0.01)
     with pytest.raises(ValueError, match="Nyquist"):
         from_samples(t, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), R_M, B_M, cutoff_hz=60.0)
+
+
+def test_strokes_from_roll_and_roll_from_strokes():
+    # Without logged strokes they follow from the roll through ±(b/2) tan θ with
+    # their derivatives by the chain rule; given strokes, the roll is
+    # atan((s_L − s_R)/b). θ = A sin(ωt) by hand; splines at 1 ms: 1e-6 relative
+    # on the second derivative (see above), so 1e-4 of the amplitude again.
+    A, w = 0.06, 2 * np.pi
+    t = np.arange(0, 3.0 + 1e-12, 1e-3)
+    th, th_d, th_dd = A * np.sin(w * t), A * w * np.cos(w * t), -A * w * w * np.sin(w * t)
+    one = np.ones_like(t)
+    traj = from_samples(t, th, 10 * one, 10 * one, R_M, B_M, cutoff_hz=None)
+    assert not traj.strokes_logged
+    s = 0.5 * B_M * np.tan(th)
+    s_d = 0.5 * B_M * th_d / np.cos(th) ** 2
+    s_dd = 0.5 * B_M * (th_dd / np.cos(th) ** 2 + 2 * np.tan(th) * th_d**2 / np.cos(th) ** 2)
+    inner = slice(10, -10)
+    np.testing.assert_allclose(traj.actuator_left_m, s, atol=1e-15)
+    np.testing.assert_allclose(traj.actuator_right_m, -s, atol=1e-15)
+    np.testing.assert_allclose(traj.actuator_left_m_s[inner], s_d[inner], atol=1e-4 * np.abs(s_d).max())
+    np.testing.assert_allclose(traj.actuator_left_m_s2[inner], s_dd[inner], atol=1e-4 * np.abs(s_dd).max())
+    np.testing.assert_allclose(traj.roll_rad, th, atol=0)
+    # the same motion given as strokes, with the logged roll offset by 0.01 rad
+    back = from_samples(t, th + 0.01, 10 * one, 10 * one, R_M, B_M, cutoff_hz=None,
+                        actuator_left_m=s, actuator_right_m=-s)
+    assert back.strokes_logged
+    np.testing.assert_allclose(back.roll_rad, th, atol=1e-12)
+    np.testing.assert_allclose(back.roll_logged_rad, th + 0.01, atol=1e-15)
+    np.testing.assert_allclose(back.roll_rate_rad_s[inner], th_d[inner], atol=1e-4 * A * w)
+    np.testing.assert_allclose(back.actuator_common_m, 0.0, atol=1e-15)
+    # a common stroke is kept apart and does not drive the model
+    shifted = from_samples(t, th, 10 * one, 10 * one, R_M, B_M, cutoff_hz=None,
+                           actuator_left_m=s + 0.003, actuator_right_m=-s + 0.003)
+    np.testing.assert_allclose(shifted.actuator_common_m, 0.003, atol=1e-15)
+    np.testing.assert_allclose(shifted.actuator_left_m, s, atol=1e-15)
+    with pytest.raises(ValueError, match="both actuator strokes"):
+        from_samples(t, th, one, one, R_M, B_M, actuator_left_m=s)
+
+
+def test_cambered_wheels_turn_slower_and_widen_the_track():
+    # With the body (and the wheels) leaning by θ, the contacts lie at
+    # ±b/(2 cos θ): the same spin difference yaws the robot at r cos θ Δω / b,
+    # and while θ changes the origin (midway between the contacts) moves
+    # sideways at −d/dt (b/(2 cos θ)) because the left contact stays put.
+    t = np.arange(0, 2.0 + 1e-12, 1e-3)
+    one = np.ones_like(t)
+    theta = -0.06
+    traj = from_samples(t, theta * one, 9 * one, 11 * one, R_M, B_M, cutoff_hz=None)
+    np.testing.assert_allclose(traj.yaw_rate_rad_s, R_M * np.cos(theta) * 2 / B_M, rtol=1e-12)
+    np.testing.assert_allclose(traj.v_m_s, R_M * 10, rtol=1e-12)
+    np.testing.assert_allclose(traj.v_lateral_m_s, 0.0, atol=1e-15)
+    th = 0.05 * t  # a roll ramp: d/dt (b/(2 cos θ)) = (b/2) tan θ sec θ θ'
+    traj = from_samples(t, th, 9 * one, 9 * one, R_M, B_M, cutoff_hz=None)
+    expected = -0.5 * B_M * np.tan(th) / np.cos(th) * 0.05
+    np.testing.assert_allclose(traj.v_lateral_m_s[5:-5], expected[5:-5], atol=1e-10)

@@ -3,6 +3,13 @@
 Every reference below is computed here with numpy from the robot's mass
 properties and the prescribed motion; nothing is shared with replay.py (or
 with newton_euler.py, except in the slow cross-check that names it).
+
+The model is the paper's Fig. 17 robot: an upper body, two legs that the ball
+screws move along the body z axis, and two wheels on the legs. The wheels tilt
+with the body (camber). For a roll θ about the floor line through the front
+contacts' midpoint the strokes are s = ±(b/2) tan θ, the tilted wheels touch
+the floor at (0, ±b/(2 cos θ)), and rolling without slip gives the yaw rate
+ω = r cos θ (ωR − ωL)/b.
 """
 
 from __future__ import annotations
@@ -19,7 +26,9 @@ from zmp_analysis.kinematics import Trajectory
 replay = pytest.importorskip("zmp_analysis.replay")
 
 G = 9.81  # [m/s^2], DESIGN §3
-BODIES = ("chassis", "upper", "wheel_left", "wheel_right")
+BODIES = ("upper", "leg_left", "leg_right", "wheel_left", "wheel_right")
+SIGN = {"left": 1.0, "right": -1.0}
+EZ = np.array([0.0, 0.0, 1.0])
 
 
 # ---------------------------------------------------------------------------
@@ -33,21 +42,24 @@ def _box_inertia(mass, size):
 def standin_robot():
     """A small robot with the replay's interface, independent of robot.py.
 
-    The upper body has products of inertia and an off-centre COM so that no
-    term of the model can hide behind a symmetry. Totals: 41.5 kg.
+    The upper body and the legs have products of inertia and off-centre COMs
+    so that no term of the model can hide behind a symmetry. Totals: 41.5 kg.
     """
     r, b, x_rear = 0.1, 0.4, -0.4
-    upper_inertia = _box_inertia(25.5, (0.3, 0.35, 0.8))
+    upper_inertia = _box_inertia(33.5, (0.3, 0.35, 0.8))
     upper_inertia[0, 2] = upper_inertia[2, 0] = 0.05
     upper_inertia[0, 1] = upper_inertia[1, 0] = -0.01
+    leg_inertia = _box_inertia(2.0, (0.06, 0.08, 0.25))
+    leg_inertia[1, 2] = leg_inertia[2, 1] = 0.002
     wheel_inertia = np.diag([2.0 * (3 * r * r + 0.04**2) / 12, 2.0 * r * r / 2, 2.0 * (3 * r * r + 0.04**2) / 12])
 
     def mp(mass, com, inertia):
         return SimpleNamespace(mass_kg=mass, com_m=np.array(com, float), inertia_com_kgm2=np.array(inertia, float))
 
     masses = {
-        "chassis": mp(12.0, [-0.15, 0.0, 0.12], _box_inertia(12.0, (0.5, 0.4, 0.1))),
-        "upper": mp(25.5, [0.02, 0.005, 0.75], upper_inertia),
+        "upper": mp(33.5, [-0.05, 0.005, 0.62], upper_inertia),
+        "leg_left": mp(2.0, [0.01, 0.17, 0.2], leg_inertia),
+        "leg_right": mp(2.0, [0.01, -0.17, 0.2], leg_inertia * np.array([[1, -1, 1], [-1, 1, -1], [1, -1, 1]])),
         "wheel_left": mp(2.0, [0.0, b / 2, r], wheel_inertia),
         "wheel_right": mp(2.0, [0.0, -b / 2, r], wheel_inertia),
     }
@@ -57,8 +69,9 @@ def standin_robot():
         track_m=b,
         rear_contact_x_m=x_rear,
         roll_axis_height_m=0.0,
+        leg_lower_m=np.array([[0.0, b / 2, 0.21], [0.0, -b / 2, 0.21]]),
         body_mass=lambda body: masses[body],
-        wheel_hub_m=lambda side: np.array([0.0, (b / 2) * (1 if side == "left" else -1), r]),
+        wheel_hub_m=lambda side: np.array([0.0, (b / 2) * SIGN[side], r]),
         parts=(),
     )
 
@@ -76,24 +89,34 @@ def robot(request):
 # ---------------------------------------------------------------------------
 # Trajectories filled by hand
 # ---------------------------------------------------------------------------
-def _trajectory(robot, t, theta, theta_d, theta_dd, v, omega):
-    """Trajectory with roll θ(t) and constant speed v and yaw rate ω."""
+def _trajectory(robot, t, theta, theta_d, theta_dd, v, spin_difference):
+    """Trajectory with roll θ(t), constant speed v and constant ωR − ωL.
+
+    Strokes ±(b/2) tan θ with their derivatives by the chain rule; yaw rate
+    r cos θ (ωR − ωL)/b; lateral speed of the origin −d/dt (b/(2 cos θ)).
+    """
     n = t.size
     zero = np.zeros(n)
     one = np.ones(n)
     r, b = robot.wheel_radius_m, robot.track_m
-    wl = (v - omega * b / 2) / r
-    wr = (v + omega * b / 2) / r
+    wl = (v - 0.5 * r * spin_difference) / r
+    wr = (v + 0.5 * r * spin_difference) / r
+    tan, sec2 = np.tan(theta), 1.0 / np.cos(theta) ** 2
+    s = 0.5 * b * tan
+    s_d = 0.5 * b * sec2 * theta_d
+    s_dd = 0.5 * b * (sec2 * theta_dd + 2.0 * sec2 * tan * theta_d**2)
+    yaw_rate = r * np.cos(theta) * spin_difference / b
+    yaw_acc = -r * np.sin(theta) * theta_d * spin_difference / b
+    # d/dt (b/(2 cos θ)) = (b/2) sec θ tan θ θ'
+    sec = 1.0 / np.cos(theta)
+    v_lat = -0.5 * b * sec * tan * theta_d
+    v_lat_d = -0.5 * b * (sec * tan * theta_dd + (sec * tan**2 + sec**3) * theta_d**2)
     tau = t - t[0]
-    yaw = omega * tau
-    if omega != 0.0:
-        x = v / omega * np.sin(yaw)
-        y = v / omega * (1.0 - np.cos(yaw))
-    else:
-        x, y = v * tau, zero.copy()
+    dt = float(t[1] - t[0])
+    yaw = np.concatenate([[0.0], np.cumsum(0.5 * (yaw_rate[1:] + yaw_rate[:-1]) * dt)])
     return Trajectory(
         time_s=t,
-        dt_s=float(t[1] - t[0]),
+        dt_s=dt,
         cutoff_hz=None,
         roll_rad=theta,
         roll_rate_rad_s=theta_d,
@@ -107,17 +130,29 @@ def _trajectory(robot, t, theta, theta_d, theta_dd, v, omega):
         v_m_s=v * one,
         accel_m_s2=zero.copy(),
         yaw_rad=yaw,
-        yaw_rate_rad_s=omega * one,
-        yaw_acc_rad_s2=zero.copy(),
-        x_m=x,
-        y_m=y,
+        yaw_rate_rad_s=yaw_rate,
+        yaw_acc_rad_s2=yaw_acc,
+        x_m=v * tau,
+        y_m=zero.copy(),
+        v_lateral_m_s=v_lat,
+        v_lateral_rate_m_s2=v_lat_d,
+        actuator_left_m=s,
+        actuator_right_m=-s,
+        actuator_left_m_s=s_d,
+        actuator_right_m_s=-s_d,
+        actuator_left_m_s2=s_dd,
+        actuator_right_m_s2=-s_dd,
+        actuator_common_m=zero.copy(),
+        roll_logged_rad=theta.copy(),
     )
 
 
 def steady_trajectory(robot, v, omega, theta, n=501, dt=1e-3, t0=0.0):
+    """Constant lean θ, speed v and yaw rate ω (the spin difference that gives it)."""
     t = t0 + dt * np.arange(n)
     const = np.full(n, float(theta))
-    return _trajectory(robot, t, const, np.zeros(n), np.zeros(n), v, omega)
+    spin_difference = omega * robot.track_m / (robot.wheel_radius_m * math.cos(theta))
+    return _trajectory(robot, t, const, np.zeros(n), np.zeros(n), v, spin_difference)
 
 
 # ---------------------------------------------------------------------------
@@ -128,98 +163,138 @@ def rot_x(a):
     return np.array([[1, 0, 0], [0, c, -s], [0, s, c]], float)
 
 
-def upper_pose(robot, theta):
-    """COM and inertia (robot axes) of the upper body rolled by θ about the roll axis."""
-    mp = robot.body_mass("upper")
-    axis = np.array([0.0, 0.0, robot.roll_axis_height_m])
+def side_of(body):
+    return body.rpartition("_")[2] if body != "upper" else None
+
+
+def pose(robot, body, theta):
+    """COM (robot frame) and inertia (robot axes) of a body in the pose of roll θ.
+
+    The body turns by Rx(θ) about the floor line; legs and wheels also move by
+    the stroke s = ±(b/2) tan θ along −(body z). A wheel's inertia is the same
+    for every spin angle (axisymmetric).
+    """
+    mp = robot.body_mass(body)
     rot = rot_x(theta)
-    return axis + rot @ (mp.com_m - axis), rot @ mp.inertia_com_kgm2 @ rot.T
+    com = np.asarray(mp.com_m, float).copy()
+    side = side_of(body)
+    if side is not None:
+        com = com - SIGN[side] * 0.5 * robot.track_m * math.tan(theta) * EZ
+    return rot @ com, rot @ mp.inertia_com_kgm2 @ rot.T
 
 
 def tilted_com(robot, theta):
-    """Composite COM [m] and total mass [kg] with the upper body rolled by θ."""
+    """Composite COM [m] and total mass [kg] in the pose of roll θ."""
     total, moment = 0.0, np.zeros(3)
     for body in BODIES:
         mp = robot.body_mass(body)
-        com = upper_pose(robot, theta)[0] if body == "upper" else mp.com_m
         total += mp.mass_kg
-        moment += mp.mass_kg * com
+        moment += mp.mass_kg * pose(robot, body, theta)[0]
     return moment / total, total
 
 
-def normal_forces(robot, fz, mx, my):
+def contact_y(robot, theta):
+    """Lateral position of the left front contact: the tilted wheel's lowest point."""
+    return 0.5 * robot.track_m / math.cos(theta)
+
+
+def normal_forces(robot, theta, fz, mx, my):
     """Three normal forces from F_z and the floor moments about the origin."""
-    half = robot.track_m / 2
+    half = contact_y(robot, theta)
     pts = np.array([[0.0, half], [0.0, -half], [robot.rear_contact_x_m, 0.0]])
     a = np.vstack([np.ones(3), pts[:, 1], -pts[:, 0]])
     return np.linalg.solve(a, np.array([fz, mx, my]))
 
 
+def actuator_forces(robot, theta, subsystem_f, fz, fx, fy_front):
+    """Ball-screw axial forces from the leg+wheel momentum balances, by hand.
+
+    subsystem_f[side] = Σ m (a + g e_z) over leg and wheel; the floor pushes the
+    wheel by (fx, fy_front/2, fz) (even lateral split); the screw axis is
+    R e_z = (0, −sin θ, cos θ); the axial force pushing the leg down is
+    e · (f_floor − Σ m (a + g e_z)).
+    """
+    e = np.array([0.0, -math.sin(theta), math.cos(theta)])
+    out = {}
+    for side in ("left", "right"):
+        f_floor = np.array([fx[side], 0.5 * fy_front, fz[side]])
+        out[side] = float(e @ (f_floor - subsystem_f[side]))
+    return out
+
+
 def steady_turn_reference(robot, v, omega, theta):
-    """Floor wrench of a steady turn with constant lean θ, derived by hand.
+    """Floor wrench and leg loads of a steady turn with constant lean θ, by hand.
 
     The robot frame turns at Ω = ω e_z about the instantaneous centre
-    C = (0, v/ω, 0). Chassis and (leaned, fixed) upper body are rigid in that
-    frame, so each COM accelerates centripetally, a = −ω² (p − C) in the floor
-    plane. Angular momentum rates about each COM: Ḣ = Ω × (I Ω) for chassis and
-    upper body; a wheel spins at φ̇ about its axle and is axisymmetric, so its
-    inertia is constant in the robot frame, H = I (Ω + φ̇ e_y) is constant there
-    and Ḣ = Ω × H (the gyroscopic roll moment −ω I_yy φ̇ e_x is in it).
-    Floor wrench about the origin O: F = Σ m (a + g e_z),
-    M = Σ p × m (a + g e_z) + Ḣ.
+    C = (0, v/ω, 0). Every body is rigid in that frame (the lean is constant),
+    so each COM accelerates centripetally, a = −ω² (p − C) in the floor plane.
+    Angular momentum rates about each COM: Ḣ = Ω × (I Ω) for the upper body and
+    the legs; a wheel spins at φ̇ about its tilted axle R e_y and is
+    axisymmetric, so H = I (Ω + φ̇ R e_y) is constant in the frame and
+    Ḣ = Ω × H (its gyroscopic roll moment is in it). Floor wrench about the
+    origin O: F = Σ m (a + g e_z), M = Σ p × m (a + g e_z) + Ḣ.
     """
     r, b = robot.wheel_radius_m, robot.track_m
     big_omega = np.array([0.0, 0.0, omega])
     centre = np.array([0.0, v / omega if omega else 0.0, 0.0])
-    spin = {"wheel_left": (v - omega * b / 2) / r, "wheel_right": (v + omega * b / 2) / r}
-    force, moment, tau = np.zeros(3), np.zeros(3), 0.0
+    difference = omega * b / (r * math.cos(theta))
+    spin = {"wheel_left": (v - 0.5 * r * difference) / r, "wheel_right": (v + 0.5 * r * difference) / r}
+    axle = rot_x(theta) @ np.array([0.0, 1.0, 0.0])
+    force, moment = np.zeros(3), np.zeros(3)
+    subsystem = {"left": np.zeros(3), "right": np.zeros(3)}
     for body in BODIES:
         mp = robot.body_mass(body)
-        if body == "upper":
-            com, inertia = upper_pose(robot, theta)
-        else:
-            com, inertia = mp.com_m, mp.inertia_com_kgm2
+        com, inertia = pose(robot, body, theta)
         d = com - centre
         acc = -(omega**2) * np.array([d[0], d[1], 0.0])
-        w = big_omega + (spin[body] * np.array([0.0, 1.0, 0.0]) if body in spin else 0.0)
+        w = big_omega + spin.get(body, 0.0) * axle
         hdot = np.cross(big_omega, inertia @ w)
         f = mp.mass_kg * (acc + np.array([0.0, 0.0, G]))
         force += f
         moment += np.cross(com, f) + hdot
-        if body == "upper":
-            axis = np.array([0.0, 0.0, robot.roll_axis_height_m])
-            tau = float((hdot + np.cross(com - axis, f))[0])
-    return force, moment, tau
+        if side_of(body) is not None:
+            subsystem[side_of(body)] += f
+    return force, moment, subsystem
 
 
-def rolling_upper_reference(robot, theta, theta_d, theta_dd):
-    """Floor wrench at standstill while the upper body rolls θ(t); by hand.
+def rolling_reference(robot, theta_of_t, t):
+    """Floor wrench and leg loads at standstill while the body rolls θ(t); by hand.
 
-    Only the upper body moves: it turns about the fixed roll axis, so its COM
-    acceleration is α × d + ω × (ω × d) (d from the axis point), ω = θ̇ e_x,
-    α = θ̈ e_x, and Ḣ = I α + ω × I ω with I the rolled inertia.
+    Positions of the COMs are the closed-form pose of each body; their
+    accelerations are fourth-order central differences of those positions
+    (step 1e-3 s: truncation ~1e-10 m/s², far below the tolerances). The
+    robot-frame origin, midway between the front contacts, itself moves: the
+    left wheel, the one constrained laterally, keeps its contact in place while
+    the track on the floor widens to b / cos θ, so the origin sits at
+    y = −b/(2 cos θ) from it and accelerates by the second difference of that.
+    Bodies turn with ω = θ̇ e_x, α = θ̈ e_x (wheels do not spin):
+    Ḣ = I α + ω × I ω.
     """
+    h = 1e-3
+    n = t.size
+    force, moment = np.zeros((n, 3)), np.zeros((n, 3))
+    subsystem = {"left": np.zeros((n, 3)), "right": np.zeros((n, 3))}
     ex = np.array([1.0, 0.0, 0.0])
-    axis = np.array([0.0, 0.0, robot.roll_axis_height_m])
-    n = theta.size
-    force, moment, tau = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
-    for i in range(n):
+    for i, ti in enumerate(t):
+        ths = [theta_of_t(ti + k * h) for k in (-2, -1, 0, 1, 2)]
+        th = ths[2]
+        th_d = (ths[0] - 8 * ths[1] + 8 * ths[3] - ths[4]) / (12 * h)
+        th_dd = (-ths[0] + 16 * ths[1] - 30 * th + 16 * ths[3] - ths[4]) / (12 * h * h)
+        o = [-0.5 * robot.track_m / math.cos(a) for a in ths]
+        a_origin = np.array([0.0, (-o[0] + 16 * o[1] - 30 * o[2] + 16 * o[3] - o[4]) / (12 * h * h), 0.0])
         for body in BODIES:
             mp = robot.body_mass(body)
-            if body == "upper":
-                com, inertia = upper_pose(robot, theta[i])
-                w, alpha = theta_d[i] * ex, theta_dd[i] * ex
-                d = com - axis
-                acc = np.cross(alpha, d) + np.cross(w, np.cross(w, d))
-                hdot = inertia @ alpha + np.cross(w, inertia @ w)
-            else:
-                com, acc, hdot = mp.com_m, np.zeros(3), np.zeros(3)
+            p = [pose(robot, body, a)[0] for a in ths]
+            com, inertia = pose(robot, body, th)
+            acc = a_origin + (-p[0] + 16 * p[1] - 30 * p[2] + 16 * p[3] - p[4]) / (12 * h * h)
+            w, alpha = th_d * ex, th_dd * ex
+            hdot = inertia @ alpha + np.cross(w, inertia @ w)
             f = mp.mass_kg * (acc + np.array([0.0, 0.0, G]))
             force[i] += f
             moment[i] += np.cross(com, f) + hdot
-            if body == "upper":
-                tau[i] = (hdot + np.cross(com - axis, f))[0]
-    return force, moment, tau
+            if side_of(body) is not None:
+                subsystem[side_of(body)][i] += f
+    return force, moment, subsystem
 
 
 def zmp_of(df):
@@ -230,11 +305,24 @@ def zmp_of(df):
     return (fz * x).sum(axis=1) / total, (fz * y).sum(axis=1) / total, total
 
 
+def _sinusoid(amp, f, phase):
+    w = 2 * math.pi * f
+
+    def theta_of_t(t):
+        return amp * np.cos(w * t + phase)
+
+    def derivatives(t):
+        arg = w * t + phase
+        return amp * np.cos(arg), -amp * w * np.sin(arg), -amp * w * w * np.cos(arg)
+
+    return theta_of_t, derivatives
+
+
 # ---------------------------------------------------------------------------
 # Tests
 # ---------------------------------------------------------------------------
 @pytest.mark.parametrize("theta", [0.0, 0.06, -0.09])
-def test_tilted_at_rest_weight_and_zmp(robot, theta):
+def test_tilted_at_rest_weight_zmp_and_actuators(robot, theta):
     traj = steady_trajectory(robot, 0.0, 0.0, theta, n=201)
     df = replay.replay(traj, robot)
     assert list(df.columns) == list(replay.RESULT_COLUMNS)
@@ -245,32 +333,49 @@ def test_tilted_at_rest_weight_and_zmp(robot, theta):
     # force error to ~1e-8 N of ~400 N; 1e-9 relative leaves margin.
     np.testing.assert_allclose(total, mass * G, rtol=1e-9)
     # ZMP = ground projection of the composite COM; the force noise of the
-    # Newton tolerance moves it by ~1e-10 m (measured 1.4e-10 m), so the
-    # required 1e-6 m is conservative.
+    # Newton tolerance moves it by ~1e-10 m, so the required 1e-6 m is
+    # conservative.
     np.testing.assert_allclose(zx, com[0], atol=1e-6)
     np.testing.assert_allclose(zy, com[1], atol=1e-6)
-    # Posture moment holding the upper body: m_u g times the lateral arm of
-    # its COM about the roll axis (Eq. 2 at rest). The Newton residual bound
-    # (1e-10 x ~260 N initial residual) allows ~3e-8 N m of noise.
-    m_u = robot.body_mass("upper").mass_kg
-    arm_y = upper_pose(robot, theta)[0][1]
-    np.testing.assert_allclose(df["roll_moment_Nm"], m_u * G * arm_y, rtol=0, atol=1e-7)
-    # Contact points sit where the geometry puts them (round-off only).
-    np.testing.assert_allclose(df["contact_left_y_m"], robot.track_m / 2, atol=1e-12)
-    np.testing.assert_allclose(df["contact_right_y_m"], -robot.track_m / 2, atol=1e-12)
+    # Camber: the rolling discs' contact points are the tilted wheels' lowest
+    # points, at ±b/(2 cos θ) (round-off only). A contact model that kept the
+    # contact under the hub or at the nominal track would be off by
+    # r sin θ = 6 mm or b(1/cos θ − 1)/2 = 0.4 mm at θ = 0.06.
+    np.testing.assert_allclose(df["contact_left_y_m"], contact_y(robot, theta), atol=1e-12)
+    np.testing.assert_allclose(df["contact_right_y_m"], -contact_y(robot, theta), atol=1e-12)
+    np.testing.assert_allclose(df["contact_left_x_m"], 0.0, atol=1e-12)
     np.testing.assert_allclose(df["contact_rear_x_m"], robot.rear_contact_x_m, atol=1e-12)
-    # No tangential force at rest (round-off level).
+    np.testing.assert_allclose(df["roll_model_rad"], theta, atol=1e-12)
+    # No tangential force at rest, up to the multipliers' Newton-tolerance
+    # noise (measured 1.4e-7 N; 1e-6 N bounds it).
     for col in ("fx_left_N", "fy_left_N", "fx_right_N", "fy_right_N"):
-        np.testing.assert_allclose(df[col], 0.0, atol=1e-7)
+        np.testing.assert_allclose(df[col], 0.0, atol=1e-6)
+    # Statics of each leg with its wheel: the screw carries the normal force
+    # minus the weight below it, projected on its tilted axis,
+    # F = cos θ (fz − m g); Newton-tolerance noise ~1e-7 N, bound 1e-6 N.
+    for side in ("left", "right"):
+        m_sub = robot.body_mass(f"leg_{side}").mass_kg + robot.body_mass(f"wheel_{side}").mass_kg
+        expected = math.cos(theta) * (df[f"fz_{side}_N"] - m_sub * G)
+        np.testing.assert_allclose(df[f"actuator_force_{side}_N"], expected, atol=1e-6)
+        # the rest of the leg's load at the screw joint: what holds the leg
+        # and wheel up, total −(fz − m g) e_z
+        np.testing.assert_allclose(df[f"joint_{side}_fz_N"], -(df[f"fz_{side}_N"] - m_sub * G), atol=1e-6)
+        np.testing.assert_allclose(df[f"joint_{side}_fy_N"], 0.0, atol=1e-6)
+    b = robot.track_m
+    np.testing.assert_allclose(
+        df["tau_id_Nm"], 0.5 * b * (df["actuator_force_left_N"] - df["actuator_force_right_N"]), atol=1e-12
+    )
 
 
 def test_positive_roll_moves_zmp_to_minus_y(robot):
-    # DESIGN §3: θ > 0 tilts the top toward −y, so the ZMP moves toward −y.
-    zy = {}
+    # DESIGN §3: θ > 0 tilts the top toward −y, so the ZMP moves toward −y, and
+    # the ball screws hold it with a negative roll moment.
+    out = {}
     for theta in (0.0, 0.05):
         df = replay.replay(steady_trajectory(robot, 0.0, 0.0, theta, n=11), robot)
-        zy[theta] = zmp_of(df)[1][-1]
-    assert zy[0.05] < zy[0.0] - 0.01
+        out[theta] = (zmp_of(df)[1][-1], df["tau_id_Nm"].iloc[-1])
+    assert out[0.05][0] < out[0.0][0] - 0.01
+    assert out[0.05][1] < -1.0
 
 
 @pytest.mark.parametrize(
@@ -282,61 +387,50 @@ def test_positive_roll_moves_zmp_to_minus_y(robot):
 )
 def test_steady_turn_matches_closed_form(robot, v, omega, theta):
     traj = steady_trajectory(robot, v, omega, theta, n=801, t0=2.0)
-    df = replay.replay(traj, robot)
+    model = replay.build_model(robot, traj, diagnostics=True)
+    df = model.run()
     np.testing.assert_allclose(df["time_s"], traj.time_s, rtol=0, atol=1e-12)
-    force, moment, tau = steady_turn_reference(robot, v, omega, theta)
+    # Camber in the rolling contact: with the wheels tilted by θ the yaw rate
+    # exudyn's discs produce from the spin rates is r cos θ (ωR − ωL)/b, to
+    # the velocity constraints' solver accuracy (measured 3e-8 relative);
+    # without the cos θ it would be off by 1 − cos θ = 3e-4..8e-4.
+    yaw_rate = model.sensor_data["upper_angular_velocity"][:, 3]
+    np.testing.assert_allclose(yaw_rate, omega, rtol=1e-7)
+    force, moment, subsystem = steady_turn_reference(robot, v, omega, theta)
     zx, zy, total = zmp_of(df)
     # The rigid-body reference leaves no term out (wheel COMs at the hubs,
     # axisymmetric wheels), so what remains is the Newton tolerance: the
-    # multipliers converge to ~1e-4 N at relative tolerance 1e-10 (measured:
-    # 8e-8 m of ZMP at worst; 2e-9 m at 1e-12, 1.4e-5 m at 1e-8). 3e-7 m
-    # bounds it with margin, inside the required 1e-6 m. The
-    # pre-roll removes the start-up transient, so this holds from row 0.
+    # multipliers converge to ~1e-4 N at relative tolerance 1e-10 (1e-7 m of
+    # ZMP at worst in the four-body model). 3e-7 m bounds it with margin,
+    # inside the required 1e-6 m. The pre-roll removes the start-up transient,
+    # so this holds from row 0.
     np.testing.assert_allclose(zx, -moment[1] / force[2], atol=3e-7)
     np.testing.assert_allclose(zy, moment[0] / force[2], atol=3e-7)
     # Individual normal forces (statically determinate from F_z, M_x, M_y);
-    # same Newton-tolerance noise: measured <= 1e-4 N, bound 5e-4 N.
-    fz_ref = normal_forces(robot, force[2], moment[0], moment[1])
+    # same Newton-tolerance noise: bound 5e-4 N.
+    fz_ref = normal_forces(robot, theta, force[2], moment[0], moment[1])
     for col, ref in zip(("fz_left_N", "fz_right_N", "fz_rear_N"), fz_ref):
         np.testing.assert_allclose(df[col].to_numpy(), ref, atol=5e-4)
     # Tangential forces in the robot frame: lateral sum = F_y (the omni wheel
     # takes none); longitudinal from F_x and the yaw moment about O.
-    b = robot.track_m
+    y_c = contact_y(robot, theta)
     np.testing.assert_allclose(df["fy_front_N"].to_numpy(), force[1], atol=5e-4)
     np.testing.assert_allclose(df["fy_right_N"], 0.0, atol=1e-9)
-    fx_left = 0.5 * (force[0] - 2 * moment[2] / b)
-    fx_right = 0.5 * (force[0] + 2 * moment[2] / b)
-    np.testing.assert_allclose(df["fx_left_N"].to_numpy(), fx_left, atol=5e-4)
-    np.testing.assert_allclose(df["fx_right_N"].to_numpy(), fx_right, atol=5e-4)
-    # Posture moment about the roll axis, same derivation for the upper body
-    # (measured <= 3e-5 N m).
-    np.testing.assert_allclose(df["roll_moment_Nm"].to_numpy(), tau, atol=2e-4)
-    # Contacts stay at the nominal robot-frame points while the robot drives
+    fx = {"left": 0.5 * (force[0] - moment[2] / y_c), "right": 0.5 * (force[0] + moment[2] / y_c)}
+    np.testing.assert_allclose(df["fx_left_N"].to_numpy(), fx["left"], atol=5e-4)
+    np.testing.assert_allclose(df["fx_right_N"].to_numpy(), fx["right"], atol=5e-4)
+    # Ball screws from the leg+wheel balances (even lateral split); the same
+    # 5e-4 N of multiplier noise, and 1e-4 N m in τ_id = (b/2)(F_L − F_R).
+    fz = {"left": fz_ref[0], "right": fz_ref[1]}
+    act = actuator_forces(robot, theta, subsystem, fz, fx, force[1])
+    for side in ("left", "right"):
+        np.testing.assert_allclose(df[f"actuator_force_{side}_N"].to_numpy(), act[side], atol=5e-4)
+    tau_ref = 0.5 * robot.track_m * (act["left"] - act["right"])
+    np.testing.assert_allclose(df["tau_id_Nm"].to_numpy(), tau_ref, atol=2e-4)
+    # Contacts stay at their robot-frame points while the robot drives
     # around the circle (checks the pose transform; round-off only).
     np.testing.assert_allclose(df["contact_left_x_m"], 0.0, atol=1e-9)
-    np.testing.assert_allclose(df["contact_right_y_m"], -b / 2, atol=1e-9)
-
-
-def test_raised_roll_axis(robot):
-    # The roll axis need not lie on the floor: with the axis 0.15 m up, the
-    # tilted COM and the steady-turn wrench change, and the replay follows
-    # (same tolerances and reasons as the two tests above).
-    keys = ("wheel_radius_m", "track_m", "rear_contact_x_m", "body_mass", "wheel_hub_m")
-    raised = SimpleNamespace(**{k: getattr(robot, k) for k in keys})
-    raised.roll_axis_height_m = 0.15
-    raised.parts = ()
-    theta = 0.07
-    df = replay.replay(steady_trajectory(raised, 0.0, 0.0, theta, n=11), raised)
-    com, _ = tilted_com(raised, theta)
-    zx, zy, _ = zmp_of(df)
-    np.testing.assert_allclose(zy, com[1], atol=1e-6)
-    assert abs(com[1] - tilted_com(robot, theta)[0][1]) > 1e-3  # the axis height matters
-    v, omega = 0.6, 0.5
-    df = replay.replay(steady_trajectory(raised, v, omega, theta, n=101), raised)
-    force, moment, _ = steady_turn_reference(raised, v, omega, theta)
-    zx, zy, _ = zmp_of(df)
-    np.testing.assert_allclose(zy, moment[0] / force[2], atol=3e-7)
-    np.testing.assert_allclose(zx, -moment[1] / force[2], atol=3e-7)
+    np.testing.assert_allclose(df["contact_right_y_m"], -y_c, atol=1e-9)
 
 
 def test_wheel_gyroscopic_term_is_present(robot):
@@ -354,40 +448,54 @@ def test_wheel_gyroscopic_term_is_present(robot):
     assert abs(zy - (moment[0] - gyro) / force[2]) > 1e-5
 
 
-def test_rolling_upper_body_at_standstill(robot):
+def test_rolling_body_at_standstill(robot):
     # θ(t) = A cos(2π f t + φ) starts with θ̈ ≠ 0 and a roll jerk of ~9 rad/s³
     # (both must be matched by the pre-roll) and exercises the position-level
-    # drive over a whole period.
-    dt, n, amp, f, phase = 1e-3, 1001, 0.05, 1.0, 0.7
+    # stroke drives over a whole period, with the legs sliding and the wheels
+    # rolling sideways on their rims (camber changing).
+    dt, n = 1e-3, 1001
+    theta_of_t, derivatives = _sinusoid(0.05, 1.0, 0.7)
     t = dt * np.arange(n)
-    w = 2 * math.pi * f
-    arg = w * t + phase
-    theta, theta_d, theta_dd = amp * np.cos(arg), -amp * w * np.sin(arg), -amp * w * w * np.cos(arg)
-    traj = _trajectory(robot, t, theta, theta_d, theta_dd, 0.0, 0.0)
+    traj = _trajectory(robot, t, *derivatives(t), 0.0, 0.0)
     df = replay.replay(traj, robot)
-    force, moment, tau = rolling_upper_reference(robot, theta, theta_d, theta_dd)
-    zx, zy, total = zmp_of(df)
-    # Generalized-alpha's accelerations of a position-driven coordinate are
-    # second-order accurate: measured 1.1e-6 m of lateral ZMP at h = 1 ms and
-    # 2.7e-7 m at 0.5 ms (ratio 4 = h²). 2e-6 m bounds it at 1 ms, from the
-    # first row on (the pre-roll removes the start-up transient).
+    every = 10  # the by-hand reference is a Python loop: every 10th row
+    rows = slice(None, None, every)
+    force, moment, subsystem = rolling_reference(robot, theta_of_t, t[rows])
+    zx, zy, total = zmp_of(df.iloc[rows])
+    # Generalized-alpha's accelerations of position-driven coordinates are
+    # second-order accurate: about 1e-6 m of lateral ZMP at h = 1 ms in the
+    # four-body model (2.7e-7 m at 0.5 ms, ratio 4 = h²). 2e-6 m bounds it
+    # from the first row on (the pre-roll removes the start-up transient).
     np.testing.assert_allclose(zy, moment[:, 0] / force[:, 2], atol=2e-6)
     np.testing.assert_allclose(zx, -moment[:, 1] / force[:, 2], atol=2e-6)
-    # Same O(h²) error in the posture moment (measured 4.5e-4 N m of ~10 N m).
-    np.testing.assert_allclose(df["roll_moment_Nm"], tau, atol=1e-3)
-    # Vertical force: measured 8e-5 N of 408 N.
+    # Vertical force: the same O(h²) error, ~1e-4 N of 408 N.
     np.testing.assert_allclose(total, force[:, 2], rtol=1e-6)
+    # Ball screws: same O(h²) error (~1e-3 N of ~130 N).
+    theta = traj.roll_rad[rows]
+    fz = {}
+    for k, side in enumerate(("left", "right")):
+        fz[side] = df.iloc[rows][f"fz_{side}_N"].to_numpy()
+    fx = {side: df.iloc[rows][f"fx_{side}_N"].to_numpy() for side in ("left", "right")}
+    fy = df.iloc[rows]["fy_front_N"].to_numpy()
+    np.testing.assert_allclose(fy, force[:, 1], atol=1e-3)
+    for i in range(theta.size):
+        act = actuator_forces(
+            robot, theta[i], {s: subsystem[s][i] for s in subsystem},
+            {s: fz[s][i] for s in fz}, {s: fx[s][i] for s in fx}, force[i, 1],
+        )
+        for side in ("left", "right"):
+            assert df.iloc[rows][f"actuator_force_{side}_N"].iloc[i] == pytest.approx(act[side], abs=5e-3)
 
 
 def test_start_without_preroll_has_transient(robot):
     # What the pre-roll is for: exudyn's initial accelerations ignore the
-    # drive's θ̈(0), so a replay started at the first sample carries a
-    # start-up transient of centimetres of ZMP (measured 77 mm at row 0).
-    dt, n, amp, w = 1e-3, 31, 0.05, 2 * math.pi
+    # drives' stroke accelerations, so a replay started at the first sample
+    # carries a start-up transient of centimetres of ZMP.
+    dt, n = 1e-3, 31
+    theta_of_t, derivatives = _sinusoid(0.05, 1.0, 0.0)
     t = dt * np.arange(n)
-    theta, theta_d, theta_dd = amp * np.cos(w * t), -amp * w * np.sin(w * t), -amp * w * w * np.cos(w * t)
-    traj = _trajectory(robot, t, theta, theta_d, theta_dd, 0.0, 0.0)
-    force, moment, _ = rolling_upper_reference(robot, theta, theta_d, theta_dd)
+    traj = _trajectory(robot, t, *derivatives(t), 0.0, 0.0)
+    force, moment, _ = rolling_reference(robot, theta_of_t, t)
     errors = {}
     for pre in (0, 40):
         df = replay.replay(traj, robot, settings=replay.ReplaySettings(preroll_steps=pre))
@@ -398,31 +506,29 @@ def test_start_without_preroll_has_transient(robot):
 
 def test_drive_uses_sample_at_end_of_step(robot):
     # The pre-step function must apply sample k = round(t/h) to the step that
-    # ends at t: the model's relative roll angle equals traj.roll_rad row by
-    # row (position-level constraint: exact to the Newton tolerance), and the
-    # yaw rate follows the wheel speeds of the same row (velocity level).
+    # ends at t: the model's roll (from its strokes, position level) equals
+    # traj.roll_rad row by row (exact to the Newton tolerance), and the yaw
+    # rate follows the wheel speeds of the same row (velocity level).
     dt, n = 1e-3, 301
     t = dt * np.arange(n)
-    theta = 0.05 * np.sin(2 * math.pi * 2.0 * t)
-    theta_d = 0.05 * 2 * math.pi * 2.0 * np.cos(2 * math.pi * 2.0 * t)
-    theta_dd = -0.05 * (2 * math.pi * 2.0) ** 2 * np.sin(2 * math.pi * 2.0 * t)
+    w = 2 * math.pi * 2.0
+    theta, theta_d, theta_dd = 0.05 * np.sin(w * t), 0.05 * w * np.cos(w * t), -0.05 * w * w * np.sin(w * t)
     traj = _trajectory(robot, t, theta, theta_d, theta_dd, 0.3, 0.0)
-    # A left-wheel speed ramp: yaw rate changes every sample.
+    # A left-wheel speed ramp: the yaw rate changes every sample.
     ramp = np.linspace(0.0, 2.0, n)
     traj.wheel_left_rad_s = traj.wheel_left_rad_s - ramp
-    traj.yaw_rate_rad_s = robot.wheel_radius_m * (traj.wheel_right_rad_s - traj.wheel_left_rad_s) / robot.track_m
+    traj.yaw_rate_rad_s = (
+        robot.wheel_radius_m * np.cos(theta) * (traj.wheel_right_rad_s - traj.wheel_left_rad_s) / robot.track_m
+    )
     model = replay.build_model(robot, traj, diagnostics=True)
-    model.run()
-    rot_u = model.sensor_data["upper_rotation"][:, 1:10].reshape(n, 3, 3)
-    rot_c = model.sensor_data["chassis_rotation"][:, 1:10].reshape(n, 3, 3)
-    rel = np.einsum("nji,njk->nik", rot_c, rot_u)
-    roll = np.arctan2(rel[:, 2, 1], rel[:, 1, 1])
+    df = model.run()
     # Constraint satisfied to ~1e-12 rad; the one-step shift would be 6e-4 rad.
-    np.testing.assert_allclose(roll, theta, atol=1e-9)
-    yaw_rate = model.sensor_data["chassis_angular_velocity"][:, 3]
-    # Velocity-level constraint: exact to round-off at every row; a one-row
-    # shift would be off by ~0.002 rad/s.
-    np.testing.assert_allclose(yaw_rate, traj.yaw_rate_rad_s, atol=1e-9)
+    np.testing.assert_allclose(df["roll_model_rad"], theta, atol=1e-9)
+    yaw_rate = model.sensor_data["upper_angular_velocity"][:, 3]
+    # Velocity-level constraint, to the integrator's accuracy at every row
+    # (measured 5e-8 rad/s while the roll, and with it cos θ, changes); a
+    # one-row shift would be off by ~0.002 rad/s.
+    np.testing.assert_allclose(yaw_rate, traj.yaw_rate_rad_s, atol=2e-7)
 
 
 def test_start_in_motion_has_no_transient(robot):
@@ -433,7 +539,7 @@ def test_start_in_motion_has_no_transient(robot):
     v, omega, theta = 0.6, 0.4, -math.atan(0.24 / G)
     df = replay.replay(steady_trajectory(robot, v, omega, theta, n=21), robot)
     force, moment, _ = steady_turn_reference(robot, v, omega, theta)
-    fz_ref = normal_forces(robot, force[2], moment[0], moment[1])
+    fz_ref = normal_forces(robot, theta, force[2], moment[0], moment[1])
     for col, ref in zip(("fz_left_N", "fz_right_N", "fz_rear_N"), fz_ref):
         np.testing.assert_allclose(df[col], ref, atol=1e-2)
 
@@ -493,9 +599,9 @@ def test_model_runs_once(robot):
 
 def test_bad_trajectory_is_rejected(robot):
     traj = steady_trajectory(robot, 0.0, 0.0, 0.0, n=5)
-    traj.roll_rad = traj.roll_rad.copy()
-    traj.roll_rad[3] = np.nan
-    with pytest.raises(ValueError, match="roll_rad.*sample 3"):
+    traj.actuator_left_m = traj.actuator_left_m.copy()
+    traj.actuator_left_m[3] = np.nan
+    with pytest.raises(ValueError, match="actuator_left_m.*sample 3"):
         replay.build_model(robot, traj)
 
 
@@ -512,7 +618,7 @@ def test_graphics_attach_part_meshes():
         # float32 points per triangle.
         (graphics,) = model.mbs.GetObject(model.bodies[body], addGraphicsData=True)["VgraphicsData"]
         parts = [p for p in robot.parts if p.body == body]
-        ref = robot.body_mass(body).com_m if body in ("chassis", "upper") else robot.wheel_hub_m(body.split("_")[1])
+        ref = robot.wheel_hub_m(body.split("_")[1]) if body.startswith("wheel_") else robot.body_mass(body).com_m
         points = np.asarray(graphics["points"], float).reshape(-1, 3)
         vertices = np.vstack([np.asarray(p.mesh.vertices) for p in parts]) - ref
         assert points.shape[0] == 3 * sum(len(p.mesh.faces) for p in parts)
@@ -529,9 +635,9 @@ def test_bundled_log_agrees_with_newton_euler(log_name):
     # Whole bundled logs (12 s at 1 kHz; 8 s at 500 Hz) against the
     # independent Newton–Euler path (closed-form momentum rates of the same
     # trajectory, no constraints). The difference is generalized-alpha's
-    # second-order error in the accelerations of the driven roll: measured
-    # 6e-7 m (turning, h = 1 ms) and 2.4e-6 m (push, h = 2 ms, sharper roll
-    # transient); 5e-6 m bounds both. The ZMP band of interest is 10 mm.
+    # second-order error in the accelerations of the driven strokes: measured
+    # 5.7e-7 m (turning, h = 1 ms); 5e-6 m bounds both. The ZMP band of
+    # interest is 10 mm.
     from pathlib import Path
 
     from zmp_analysis import kinematics, newton_euler
@@ -549,3 +655,8 @@ def test_bundled_log_agrees_with_newton_euler(log_name):
     np.testing.assert_allclose(zx, rx, atol=5e-6)
     np.testing.assert_allclose(total, rtotal, rtol=1e-5)
     np.testing.assert_allclose(ours["fy_front_N"], ref["fy_front_N"], atol=5e-3)
+    # The ball screws: the same trajectory error in the multipliers, measured
+    # 6e-4 N and 2.3e-4 N m on the turning log; 5e-3 N and 2e-3 N m bound them.
+    for side in ("left", "right"):
+        np.testing.assert_allclose(ours[f"actuator_force_{side}_N"], ref[f"actuator_force_{side}_N"], atol=5e-3)
+    np.testing.assert_allclose(ours["tau_id_Nm"], ref["tau_id_Nm"], atol=2e-3)

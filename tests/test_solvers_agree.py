@@ -48,6 +48,17 @@ def test_turning_log_exudyn_matches_newton_euler(robot):
         assert np.abs(ex[c] - ne[c]).max() <= 1e-2, c
     # The lateral force is only determinate as the sum over both front wheels.
     assert np.abs(ex["fy_front_N"] - ne["fy_front_N"]).max() <= 1e-2
+    # Ball screws: exudyn's stroke-drive multipliers against the leg+wheel
+    # momentum balances, same discretisation argument (measured 6e-4 N and
+    # 2.3e-4 N m); 1e-2 N and 5e-3 N m leave margin and are far below the
+    # ~13 N m of hMvω in the turn.
+    for c in ("actuator_force_left_N", "actuator_force_right_N"):
+        assert np.abs(ex[c] - ne[c]).max() <= 1e-2, c
+    assert np.abs(ex["tau_id_Nm"] - ne["tau_id_Nm"]).max() <= 5e-3
+    for c in ("joint_left_fx_N", "joint_left_fy_N", "joint_left_fz_N", "joint_right_fy_N"):
+        assert np.abs(ex[c] - ne[c]).max() <= 1e-2, c
+    # The model's roll is the one the logged strokes give.
+    assert np.abs(ex["roll_model_rad"] - traj.roll_rad).max() <= 1e-8
 
 
 def test_replay_starting_in_motion_matches(robot):
