@@ -6,50 +6,52 @@ reads the floor reaction forces as constraint forces (Lagrange multipliers).
 
 Model
 -----
-Four rigid bodies, each with the composite mass properties of its parts
-(``robot.body_mass``) and an Euler-parameter node (a Tait–Bryan node has a
-singularity that a spinning wheel reaches within a fraction of a turn):
+The paper's Fig. 17 robot: five rigid bodies (:data:`~zmp_analysis.robot.BODIES`),
+each with the composite mass properties of its parts (``robot.body_mass``) and an
+Euler-parameter node (a Tait–Bryan node has a singularity that a spinning wheel
+reaches within a fraction of a turn):
 
-``chassis``
-    Free 6-DOF body; reference point at its centre of mass (COM), body axes
-    parallel to the robot frame at nominal stance.
 ``upper``
-    On a revolute joint about the roll axis (a line along x through
-    ``(0, 0, robot.roll_axis_height_m)``) on the chassis; reference point at
-    its COM at nominal stance.
+    Free 6-DOF body (housing, battery, electronics, rear arm, omni wheel);
+    reference point at its centre of mass (COM), body axes parallel to the
+    robot frame at nominal stance.
+``leg_left``, ``leg_right``
+    On prismatic joints (``ObjectJointPrismaticX``, the ball screws) along the
+    body z axis through ``robot.leg_lower_m``, in the wheel planes;
+    reference point at the COM.
 ``wheel_left``, ``wheel_right``
-    On revolute joints (axis y) at the hubs ``robot.wheel_hub_m(side)``;
-    reference point at the hub (the rolling-disc joint requires the disc
-    centre), COM offset and inertia about the hub passed to exudyn.
+    On revolute joints (axis: body y) on the legs at the hubs
+    ``robot.wheel_hub_m(side)``; reference point at the hub (the rolling-disc
+    joint requires the disc centre), COM offset and inertia about the hub
+    passed to exudyn. The wheels tilt with the body (camber).
 
 exudyn's ``ObjectRigidBody`` takes the inertia tensor *about the body
 reference point* (not about the COM) together with the COM's offset from that
-point. For chassis and upper body the reference point is the COM, so the
-inertia is ``inertia_com_kgm2`` and the offset is zero (exudyn then skips the
-offset terms). For a wheel the inertia about the hub follows from the
-parallel-axis theorem.
+point; for a wheel the inertia about the hub follows from the parallel-axis
+theorem.
 
 Drive and contacts
 ------------------
-* Roll: ``MarkerBodiesRelativeRotationCoordinate`` (chassis → upper, axis x)
-  with an ``ObjectConnectorCoordinate`` whose ``offset`` is the prescribed
-  angle θ (position level). A positive offset rotates the upper body
-  right-handed about +x, which tilts its top toward −y (DESIGN §3).
-* Wheels: the same marker about y with ``velocityLevel=True``; the offset is
-  the prescribed spin rate.
+* Strokes: ``MarkerBodiesRelativeTranslationCoordinate`` (upper → leg, axis
+  −z of the upper body) with an ``ObjectConnectorCoordinate`` whose ``offset``
+  is the prescribed stroke (position level; positive extends the leg). The
+  body's roll is a result: ``tan θ = (s_L − s_R)/b``.
+* Wheels: ``MarkerBodiesRelativeRotationCoordinate`` (leg → wheel, axis y)
+  with ``velocityLevel=True``; the offset is the prescribed spin rate.
 * Front contacts: ``ObjectJointRollingDisc`` (no slip). The left wheel
   constrains lateral, longitudinal and normal motion, the right wheel only
-  longitudinal and normal: both wheels sit on one rigid axle, so a second
-  lateral constraint would be redundant (singular Jacobian). The lateral
-  floor force of the front axle is therefore reported on the left wheel
+  longitudinal and normal: a second lateral constraint on the same rigid
+  body would be redundant (and, while the body leans and the track on the
+  floor widens by ``b (1/cos θ − 1)``, contradictory). The left contact
+  therefore stays in place laterally and the right wheel takes up the change.
+  The lateral floor force of the front axle is reported on the left wheel
   (``fy_right_N`` is zero) and as the sum ``fy_front_N``; only the sum is
   determined by the rigid-body model.
-* Rear omni wheel: a joint between the ground (marker 0) and the chassis
+* Rear omni wheel: a joint between the ground (marker 0) and the upper-body
   point ``(x_rear, 0, 0)`` constraining only the global z translation; it
   transmits no tangential force. ``ObjectJointSpherical`` with
-  ``constrainedAxes=[0, 0, 1]`` does this with the same forces as
-  ``ObjectJointGeneric`` with ``[0, 0, 1, 0, 0, 0]`` at a cheaper residual.
-* One pre-step user function writes the three offsets for each step from the
+  ``constrainedAxes=[0, 0, 1]``.
+* One pre-step user function writes the four offsets for each step from the
   trajectory arrays. exudyn calls it with ``t`` = the *end* of the step about
   to be solved, so the sample index is ``round(t / dt)``.
 
@@ -59,8 +61,12 @@ Every quantity comes from exudyn sensors stored in memory at every step
 (``storeInternal=True``): the rolling-disc ``ForceLocal`` (``[lateral,
 longitudinal, normal]``, force on the wheel) and ``Position`` (contact point),
 the rear joint's ``Force`` (global axes, force on its marker 0, the ground,
-hence negated for the robot), the connector force of the roll drive, and the
-chassis pose, which maps the contact points into the robot frame.
+hence negated for the robot), the stroke drives' connector forces (the
+ball-screw axial forces), the prismatic joints' ``ForceLocal`` and the upper
+body's rotation, which gives the heading and the roll. The robot frame's
+origin is the midpoint of the two front contact points. The screw forces are
+re-expressed for the even split of the front lateral force (see
+:meth:`ReplayModel._result`).
 
 Solver settings and why (see :class:`ReplaySettings` for each value)
 --------------------------------------------------------------------
@@ -75,25 +81,29 @@ Solver settings and why (see :class:`ReplaySettings` for each value)
   1e-12.
 * Fixed step equal to the trajectory step, no adaptive step: the drive
   offsets are defined only on the sample grid.
-* Dense linear solver: the system is small (28 coordinates, 34
-  multipliers), Eigen's sparse LU was not measurably faster, and exudyn adds
-  the initial velocities' terms to the initial accelerations only in dense
-  mode.
+* Dense linear solver: the system is small (35 coordinates, 35
+  multipliers), Eigen's sparse LU was only about 5 % faster in interleaved
+  runs, and exudyn adds the initial velocities' terms to the initial
+  accelerations only in dense mode.
 * No solution file, no rendering, no console output, one thread.
 
-Cost: exudyn's Newton starts every step from zero accelerations and, with
-a Jacobian reused over steps (modified Newton), converges linearly, so a
-moving step takes about 7 iterations; each evaluates all joints and drives
-(~10-15 us). That is about 100 us per sample, ~10k samples/s, with one
-Jacobian factorisation every ~15 steps. Full Newton needs only 1.7
-iterations per step but a factorisation in each, which costs more.
+Cost: with a Jacobian reused over steps (modified Newton) exudyn's Newton
+converges linearly, so a moving step takes about 6-7 iterations; each
+evaluates all joints and drives. exudyn's own timers put 40 % of the solver
+time in the constraint reaction terms, 15 % in the constraint residuals and
+16 % in the Newton increments; the pre-step drive is 5 %. The five-body model
+has 35 coordinates and 35 constraint equations (the four-body model before it:
+28 and 28) and costs about 1.4 times as much per step. Full Newton, other
+contractivity settings, sparse LU and index-2 variants do not change that
+materially (see ``benchmarks/RESULTS_replay.md``).
 
 Start
 -----
 The nodes start with the positions and velocities of the prescribed motion
-(chassis velocity and yaw rate from the wheel rates, so that the rolling
+(speed, yaw rate and lateral speed from the strokes and wheel rates through
+:func:`zmp_analysis.kinematics.drive_rates`' formulas, so that the rolling
 constraints hold). exudyn's initial accelerations ignore the drives' explicit
-time dependence (roll and spin accelerations), and generalized-alpha starts
+time dependence (stroke and spin accelerations), and generalized-alpha starts
 its algorithmic accelerations at the physical ones; both give a start-up
 transient that decays by the spectral radius per step: 77 mm of ZMP in the
 first sample of a log that starts with 2 rad/s^2 of roll acceleration, 3e-6 m
@@ -426,8 +436,8 @@ class ReplayModel:
     bodies : dict of str to int
         exudyn object index of each body.
     drives : dict of str to int
-        Connector object index of the ``roll``, ``wheel_left`` and
-        ``wheel_right`` drives.
+        Connector object index of the ``stroke_left``, ``stroke_right``,
+        ``wheel_left`` and ``wheel_right`` drives.
     contacts : dict of str to int
         Joint object index of the ``left``, ``right`` and ``rear`` contacts.
     sensors : dict of str to int
@@ -1033,8 +1043,12 @@ def replay(traj, robot, settings: ReplaySettings | None = None, progress=None) -
         ``fy_left_N``, ``fx_right_N``, ``fy_right_N`` (the axle's lateral force
         is carried by the left wheel, see the module notes) and their lateral
         sum ``fy_front_N``; contact points ``contact_{left,right,rear}_{x,y}_m``
-        [m]; ``roll_moment_Nm``, the moment of the posture actuator on the
-        upper body about +x [N m] (the paper's τ).
+        [m]; the ball-screw axial forces ``actuator_force_left_N``,
+        ``actuator_force_right_N`` [N] (positive pushing the body up, even
+        lateral split), ``tau_id_Nm`` = (b/2)(F_L − F_R) [N m] (paper Eq. 1),
+        the force of the upper body on each leg at its screw joint
+        ``joint_{left,right}_f{x,y,z}_N`` [N]; and ``roll_model_rad``, the
+        roll of the model's upper body [rad].
 
     Raises
     ------
