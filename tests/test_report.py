@@ -170,6 +170,11 @@ def test_swap_failure_restores_previous_report(turning, tmp_path, monkeypatch):
             raise OSError("rename failed (simulated)")
         return real_rename(src, dst)
 
+    # The two-rename path (where an atomic exchange is not available): the old
+    # report is moved aside, then the new one fails to move in.
+    from zmp_analysis import _files
+
+    monkeypatch.setattr(_files, "_exchange", lambda a, b: False)
     monkeypatch.setattr(report.os, "rename", rename)
     with pytest.raises(OSError, match="simulated"):
         write_report(analysis, find_events(analysis, overshoot_threshold_m=1.0), tmp_path)

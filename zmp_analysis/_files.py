@@ -1,22 +1,291 @@
-"""Atomic file writes shared by every writer of the toolkit."""
+"""Atomic file and directory writes shared by every writer of the toolkit.
+
+Everything is first written under a hidden temporary name beside its target,
+``.<target name>.tmp-<32 hex digits>``, and renamed into place only when
+complete. While a writer works on a temporary it holds an exclusive
+``flock`` on it, so a later run can tell the leftovers of a killed writer
+(unlocked: the kernel drops the lock when a process dies) from the work in
+progress of a concurrent one (locked), and :func:`clean_stale` removes only
+the former. A directory replaces an existing one in a single atomic step
+(Linux ``renameat2(RENAME_EXCHANGE)``); where that is unavailable, the old
+directory is first moved aside to ``.<name>.old-<same digits>``, and if the
+writer dies between the two renames, :func:`clean_stale` puts the old
+directory back.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import errno
+import functools
 import os
-import tempfile
+import re
+import shutil
+import uuid
 from pathlib import Path
 
-__all__ = ["write_atomic"]
+try:
+    import fcntl
+except ImportError:  # not POSIX: no locks, and nothing is ever taken for stale
+    fcntl = None
+
+__all__ = ["TEMP_PATTERN", "atomic_dir", "clean_stale", "replace_dir", "write_atomic", "write_synced"]
+
+#: Names of temporary entries: ``.<name>.tmp-<token>`` (work in progress, or
+#: the previous version after a swap) and ``.<name>.old-<token>`` (the
+#: previous version moved aside, where no atomic swap is available).
+TEMP_PATTERN = re.compile(r"^\.(?P<name>.+)\.(?P<kind>tmp|old)-(?P<token>[0-9a-f]{32})$", re.DOTALL)
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _temp_path(parent: Path, name: str, kind: str = "tmp", token: str | None = None) -> Path:
+    return parent / f".{name}.{kind}-{token or uuid.uuid4().hex}"
+
+
+def _lock(fd: int, wait: bool) -> bool:
+    """Take an exclusive flock on ``fd``; False if it is held elsewhere or locks are unsupported."""
+    if fcntl is None:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return False
+    return True
+
+
+def _same_inode(path: Path, fd: int) -> bool:
+    try:
+        st, fst = os.stat(path, follow_symlinks=False), os.fstat(fd)
+    except OSError:
+        return False
+    return (st.st_dev, st.st_ino) == (fst.st_dev, fst.st_ino)
+
+
+def _new_temp(parent: Path, name: str, directory: bool) -> tuple[Path, int]:
+    """Create a locked temporary file (open for writing) or directory (open read-only)."""
+    while True:
+        path = _temp_path(parent, name)
+        if directory:
+            os.mkdir(path, 0o700)
+            fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_CLOEXEC", 0))
+        else:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o600)
+        _lock(fd, wait=True)
+        # A cleaner may have claimed and removed the entry before the lock was taken.
+        if _same_inode(path, fd):
+            return path, fd
+        os.close(fd)
+
+
+def _claim(path: Path) -> int | None:
+    """An fd holding the lock of an abandoned temporary ``path``, or None if it is in use."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+    except OSError:
+        return None
+    if _lock(fd, wait=False) and _same_inode(path, fd):
+        return fd
+    os.close(fd)
+    return None
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def clean_stale(directory: str | os.PathLike, name: str | None = None) -> list[str]:
+    """Remove what killed writers left in ``directory``; restore a directory moved aside.
+
+    Only entries matching :data:`TEMP_PATTERN` whose lock nobody holds are
+    touched, so the temporaries of writers still at work are left alone.
+
+    Parameters
+    ----------
+    directory : path-like
+    name : str, optional
+        Only the leftovers of this target name (default: all).
+
+    Returns
+    -------
+    list of str
+        Names of the entries removed or restored.
+    """
+    directory = Path(directory)
+    try:
+        entries = [e.name for e in os.scandir(directory) if e.name.startswith(".")]
+    except OSError:
+        return []
+    done = []
+    for entry in sorted(entries):
+        m = TEMP_PATTERN.match(entry)
+        if m is None or (name is not None and m["name"] != name):
+            continue
+        path = directory / entry
+        if m["kind"] == "tmp":
+            fd = _claim(path)
+            if fd is None:
+                continue
+            try:
+                _remove(path)
+            finally:
+                os.close(fd)
+            done.append(entry)
+            continue
+        # ``old``: the writer moved the previous version aside; it is alive
+        # while it holds the lock of its temporary (same token).
+        partner = _temp_path(directory, m["name"], "tmp", m["token"])
+        fd = _claim(partner)
+        if fd is None and os.path.lexists(partner):
+            continue
+        try:
+            target = directory / m["name"]
+            restored = False
+            if not os.path.lexists(target):
+                with contextlib.suppress(OSError):
+                    os.rename(path, target)
+                    restored = True
+            if not restored:
+                _remove(path)
+        finally:
+            if fd is not None:
+                os.close(fd)
+        done.append(entry)
+    return done
+
+
+def _fsync_dir(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+@functools.cache
+def _renameat2():
+    """libc's ``renameat2``, or None where there is none."""
+    try:
+        func = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError, TypeError):
+        return None
+    func.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    func.restype = ctypes.c_int
+    return func
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two existing paths atomically; False if the system cannot.
+
+    Raises FileNotFoundError if one of them does not exist.
+    """
+    renameat2 = _renameat2()
+    if renameat2 is None:
+        return False
+    if renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(a), None, str(b))
+
+
+def replace_dir(new: str | os.PathLike, target: str | os.PathLike) -> Path:
+    """Move the complete directory ``new`` to ``target``, replacing a previous ``target``.
+
+    A reader sees the previous directory or the new one, never a mix and (where
+    ``RENAME_EXCHANGE`` is available) never nothing. ``new`` must be a
+    temporary of this module (``.<target name>.tmp-<token>``) when the
+    fallback may be taken, so that :func:`clean_stale` can pair the two.
+    On failure the previous ``target`` is left in place and ``new`` is not
+    removed.
+    """
+    new, target = Path(new), Path(target)
+    while True:
+        if not os.path.lexists(target):
+            try:
+                os.rename(new, target)
+            except OSError as exc:
+                if exc.errno in (errno.EEXIST, errno.ENOTEMPTY) and os.path.lexists(target):
+                    continue  # created meanwhile by another writer
+                raise
+            break
+        try:
+            swapped = _exchange(new, target)
+        except FileNotFoundError:
+            if os.path.lexists(new):
+                continue  # the target went away meanwhile
+            raise
+        if swapped:
+            shutil.rmtree(new, ignore_errors=True)  # now the previous version
+            break
+        m = TEMP_PATTERN.match(new.name)
+        old = _temp_path(target.parent, target.name, "old", m["token"] if m else None)
+        os.rename(target, old)
+        try:
+            os.rename(new, target)
+        except BaseException:
+            os.rename(old, target)
+            raise
+        shutil.rmtree(old, ignore_errors=True)
+        break
+    _fsync_dir(target.parent)
+    return target
+
+
+@contextlib.contextmanager
+def atomic_dir(target: str | os.PathLike, mode: int = 0o755):
+    """Build a directory that appears at ``target`` only once complete.
+
+    Yields a locked temporary directory beside ``target``; when the block
+    ends without error it is synced and swapped in with :func:`replace_dir`.
+    If the block raises (KeyboardInterrupt included) it is removed and a
+    previous ``target`` is left untouched. Leftovers of killed writers of the
+    same target are cleaned first (:func:`clean_stale`).
+    """
+    target = Path(target)
+    clean_stale(target.parent, target.name)
+    tmp, fd = _new_temp(target.parent, target.name, directory=True)
+    try:
+        os.chmod(tmp, mode)
+        yield tmp
+        os.fsync(fd)
+        replace_dir(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        os.close(fd)
+
+
+def write_synced(path: str | os.PathLike, data: bytes | str) -> Path:
+    """Write ``data`` to ``path`` and flush it to disk (not atomic: for files
+    inside an :func:`atomic_dir`)."""
+    payload = data.encode("utf-8") if isinstance(data, str) else data
+    with open(path, "wb") as fh:
+        fh.write(payload)
+        fh.flush()
+        os.fsync(fh.fileno())
+    return Path(path)
 
 
 def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
     """Write ``data`` to ``path`` so that a reader never sees a partial file.
 
-    The data go to a temporary file in the target directory, are flushed to
-    disk and renamed over ``path`` (``os.replace``). On any error, including
-    KeyboardInterrupt, the temporary file is removed and an existing ``path``
-    is left untouched. A replaced file keeps its permission bits; a new file
-    gets mode 0o644.
+    The data go to a locked temporary file in the target directory
+    (``.<name>.tmp-<token>``), are flushed to disk and renamed over ``path``
+    (``os.replace``). On any error, including KeyboardInterrupt, the
+    temporary file is removed and an existing ``path`` is left untouched; the
+    temporary of a killed writer is removed by the next write of ``path``
+    (:func:`clean_stale`). A replaced file keeps its permission bits; a new
+    file gets mode 0o644.
 
     Parameters
     ----------
@@ -37,18 +306,17 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
         mode = target.stat().st_mode & 0o7777
     except OSError:
         pass
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    clean_stale(target.parent, target.name)
+    tmp, fd = _new_temp(target.parent, target.name, directory=False)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(payload)
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp_name, mode)
-        os.replace(tmp_name, target)
+            os.chmod(tmp, mode)
+            os.replace(tmp, target)  # still locked, so no cleaner takes it meanwhile
     except BaseException:
-        try:
-            os.unlink(tmp_name)
-        except OSError:
-            pass
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
         raise
     return target

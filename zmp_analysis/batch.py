@@ -7,7 +7,11 @@ analyses each (:func:`~zmp_analysis.pipeline.analyze`,
 directories, an ``index.html`` and a ``summary.csv`` across all logs.
 
 A log that fails is listed with its one-line error and does not stop the
-others. Workers receive only paths and options and build their own robot
+others, nor does a worker process that dies (a crash in native code, the
+out-of-memory killer, a SIGKILL): on a process pool, the logs that were not
+started are resubmitted to a fresh pool, and each log that was being analysed
+when the pool broke is rerun alone in its own process, so that only a log
+whose own process dies is marked failed ("worker process died"). Workers receive only paths and options and build their own robot
 model, so nothing unpicklable (and no exudyn object) crosses a process
 boundary. ``summary.csv`` is deterministic: rows sorted by report name, no
 wall-clock quantities, so the same batch gives the same file whatever the
@@ -21,13 +25,18 @@ import glob
 import html
 import io
 import math
+import multiprocessing
+import multiprocessing.connection
+import os
+import signal
 import sys
 import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ._files import write_atomic
+from ._files import clean_stale, write_atomic
 from .errors import ZmpError, one_line
 from .events import FLAG_KINDS, find_events, summary
 from .pipeline import AnalysisOptions, analyze
@@ -298,6 +307,118 @@ def _worker_failed(args, exc: BaseException) -> LogOutcome:
                       error=f"worker failed: {one_line(exc)}", error_type=type(exc).__name__)
 
 
+def _worker_died(args, exitcode) -> LogOutcome:
+    """The outcome of a log whose own worker process died while analysing it."""
+    if exitcode is None:
+        how = "exit status unknown"
+    elif exitcode < 0:
+        try:
+            how = f"killed by signal {signal.Signals(-exitcode).name}"
+        except ValueError:
+            how = f"killed by signal {-exitcode}"
+    else:
+        how = f"exit code {exitcode}"
+    return LogOutcome(name=args[4], path=str(args[0]), ok=False,
+                      error=f"worker process died while analysing this log ({how})", error_type="WorkerDied")
+
+
+# Set in each pool worker: one slot per task of the round, set to the
+# worker's pid when the task starts. Plain shared memory (no lock, no pipe),
+# so what a worker wrote survives its sudden death.
+_STARTED = None
+
+
+def _init_pool_worker(started) -> None:
+    global _STARTED
+    _STARTED = started
+
+
+def _pool_task(slot: int, args) -> LogOutcome:
+    _STARTED[slot] = os.getpid()
+    return process_log(*args)
+
+
+def _isolated_task(conn, args) -> None:
+    outcome = process_log(*args)
+    conn.send(outcome)
+    conn.close()
+
+
+def _run_isolated(tasks, indices, jobs: int, ctx, on_done) -> None:
+    """Run each task in its own process (``jobs`` at a time); a task whose
+    process dies is reported as failed with the process's exit status."""
+    queue = list(indices)
+    running: dict = {}
+    try:
+        while queue or running:
+            while queue and len(running) < jobs:
+                i = queue.pop(0)
+                recv, send = ctx.Pipe(duplex=False)
+                proc = ctx.Process(target=_isolated_task, args=(send, tasks[i]), name=f"zmp-{tasks[i][4]}")
+                proc.start()
+                send.close()
+                running[recv] = (i, proc)
+            for recv in multiprocessing.connection.wait(list(running)):
+                i, proc = running.pop(recv)
+                try:
+                    outcome = recv.recv()
+                except (EOFError, OSError):  # the process died before sending its outcome
+                    outcome = None
+                except Exception as exc:  # a result that does not unpickle
+                    outcome = _worker_failed(tasks[i], exc)
+                recv.close()
+                proc.join()
+                on_done(outcome if outcome is not None else _worker_died(tasks[i], proc.exitcode))
+    finally:
+        for recv, (_, proc) in running.items():
+            proc.kill()
+            proc.join()
+            recv.close()
+
+
+def _run_pool(tasks, jobs: int, ctx, on_done) -> None:
+    """Run the tasks on process pools, surviving workers that die.
+
+    When a worker dies, ``ProcessPoolExecutor`` fails every unfinished
+    future. Results already received are kept; tasks that no worker had
+    started go to a fresh pool; tasks that had started (the one whose worker
+    died, and the others in flight, whose workers the broken pool kills) are
+    suspects and are rerun each in its own process, where only the culprit
+    dies again. Every round finishes at least one task, so this ends.
+    """
+    pending = list(range(len(tasks)))
+    while pending:
+        started = ctx.RawArray("l", len(pending))
+        unfinished = []
+        with ProcessPoolExecutor(
+            max_workers=min(jobs, len(pending)), mp_context=ctx, initializer=_init_pool_worker, initargs=(started,)
+        ) as pool:
+            futures = {}
+            for slot, i in enumerate(pending):
+                try:
+                    futures[pool.submit(_pool_task, slot, tasks[i])] = (slot, i)
+                except BrokenProcessPool:
+                    unfinished.extend((s, j) for s, j in enumerate(pending[slot:], start=slot))
+                    break
+            for fut in as_completed(futures):
+                slot, i = futures[fut]
+                try:
+                    outcome = fut.result()
+                except BrokenProcessPool:
+                    unfinished.append((slot, i))
+                    continue
+                except Exception as exc:  # e.g. a result that does not unpickle
+                    outcome = _worker_failed(tasks[i], exc)
+                on_done(outcome)
+        unfinished.sort()
+        suspects = [i for slot, i in unfinished if started[slot]]
+        fresh = [i for slot, i in unfinished if not started[slot]]
+        if not suspects:  # the pool broke with no task running: isolate everything left
+            suspects, fresh = fresh, []
+        _run_isolated(tasks, suspects, jobs, ctx, on_done)
+        pending = fresh
+
+
 def _dask(scheduler, tasks, on_done):
     try:
         import distributed
@@ -333,6 +454,7 @@ def run_batch(
     scheduler=None,
     progress: bool = True,
     robot_path=None,
+    mp_context=None,
 ) -> BatchResult:
     """Analyse many logs and write their reports, an ``index.html`` and a ``summary.csv``.
 
@@ -347,6 +469,9 @@ def run_batch(
         Analysis options and flag thresholds for every log.
     jobs : int, default 1
         Worker processes (``concurrent.futures.ProcessPoolExecutor`` if > 1).
+        A worker that dies fails only the log it was analysing (found by
+        rerunning the logs in flight each in its own process), with
+        ``error_type`` ``"WorkerDied"`` and its exit code or signal.
     scheduler : str or distributed.Client or cluster, optional
         A dask.distributed scheduler address (or a client, or a cluster such
         as ``LocalCluster``): one task per log on that cluster; ``jobs`` is
@@ -357,6 +482,9 @@ def run_batch(
         Show a progress bar (only when stderr is a terminal).
     robot_path : path, optional
         Robot description TOML for every log (default the bundled robot).
+    mp_context : multiprocessing context, optional
+        Start method of the worker processes with ``jobs > 1`` (default
+        multiprocessing's default).
 
     Returns
     -------
@@ -376,6 +504,7 @@ def run_batch(
     files = expand_paths(paths)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    clean_stale(out)  # what a killed earlier run left under temporary names
     names = _unique_names(files)
     options = options or AnalysisOptions()
     out_abs = str(out.resolve())
@@ -400,15 +529,8 @@ def run_batch(
             for args in tasks:
                 done(process_log(*args))
         else:
-            with ProcessPoolExecutor(max_workers=min(int(jobs), len(tasks))) as pool:
-                futures = {pool.submit(process_log, *args): args for args in tasks}
-                for fut in as_completed(futures):
-                    args = futures[fut]
-                    try:
-                        outcome = fut.result()
-                    except Exception as exc:  # the worker process died
-                        outcome = _worker_failed(args, exc)
-                    done(outcome)
+            ctx = mp_context if mp_context is not None else multiprocessing.get_context()
+            _run_pool(tasks, int(jobs), ctx, done)
     finally:
         if bar is not None:
             bar.close()

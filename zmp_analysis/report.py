@@ -6,9 +6,12 @@ embedded as ``data:image/png;base64`` URIs, no script and no reference to the
 network, every piece of text from the log HTML-escaped.
 
 Writes are atomic per report: everything goes into a hidden temporary
-directory next to the target, which replaces ``<out_dir>/<name>/`` only once it
-is complete. An interrupted run leaves either the previous report or the new
-one, never a half-written ``<name>/``.
+directory next to the target, ``.<name>.tmp-<token>``, which replaces
+``<out_dir>/<name>/`` in one atomic swap only once it is complete. An
+interrupted or killed run leaves either the previous report or the new one,
+never a half-written ``<name>/``; partial state lives only under the hidden
+temporary name, which the next write of that report (or the next batch in the
+same directory) removes.
 
 Figures are drawn with matplotlib's Agg canvas through the object-oriented
 API (no pyplot state, so reports can be written from worker threads).
@@ -23,15 +26,13 @@ import json
 import math
 import os
 import re
-import shutil
-import tempfile
-import uuid
 from pathlib import Path
 
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ._files import atomic_dir, write_synced
 from .events import Events, summary
 from .zmp import contact_points
 
@@ -228,30 +229,47 @@ def _fig_forces(ts, events: Events) -> bytes:
 
 def _fig_roll(ts, events: Events) -> bytes:
     panels = ["roll"]
-    if "tau_Nm" in ts.columns:
+    if "tau_Nm" in ts.columns or "tau_id_Nm" in ts.columns:
         panels.append("tau")
     if "actuator_left_m" in ts.columns or "actuator_right_m" in ts.columns:
         panels.append("actuator")
+    if "actuator_force_left_N" in ts.columns:
+        panels.append("actuator_force")
     fig, axes = _figure(len(panels), 1.9 * len(panels) + 0.8)
     t = ts["time_s"].to_numpy(dtype=float)
     for ax, panel in zip(axes, panels):
         _shade_transients(ax, events, label=False)
         if panel == "roll":
             td, yd = _decimate(t, np.degrees(ts["roll_rad"].to_numpy(dtype=float)))
-            ax.plot(td, yd, color="k", lw=1.0)
+            ax.plot(td, yd, color="k", lw=1.0, label="model (from the strokes)")
+            if "roll_logged_rad" in ts.columns:
+                td, yd = _decimate(t, np.degrees(ts["roll_logged_rad"].to_numpy(dtype=float)))
+                ax.plot(td, yd, color="tab:red", lw=0.8, ls="--", label="logged")
+                ax.legend(loc="upper right", fontsize=8)
             ax.set_ylabel("roll θ [deg]")
-            ax.set_title("Roll (θ > 0 tilts the top to the right), posture input and actuator strokes")
+            ax.set_title("Roll (θ > 0 tilts the top to the right), posture input, strokes and ball-screw forces")
         elif panel == "tau":
-            td, yd = _decimate(t, ts["tau_Nm"].to_numpy(dtype=float))
-            ax.plot(td, yd, color="tab:orange", lw=1.0)
+            if "tau_Nm" in ts.columns:
+                td, yd = _decimate(t, ts["tau_Nm"].to_numpy(dtype=float))
+                ax.plot(td, yd, color="tab:orange", lw=1.0, label="τ logged")
+            if "tau_id_Nm" in ts.columns:
+                td, yd = _decimate(t, ts["tau_id_Nm"].to_numpy(dtype=float))
+                ax.plot(td, yd, color="tab:purple", lw=1.0, label="τ_id = d/2 (F_L − F_R)")
             ax.set_ylabel("τ [N m]")
-        else:
+            ax.legend(loc="upper right", fontsize=8)
+        elif panel == "actuator":
             for side in ("left", "right"):
                 col = f"actuator_{side}_m"
                 if col in ts.columns:
                     td, yd = _decimate(t, ts[col].to_numpy(dtype=float) * 1e3)
                     ax.plot(td, yd, color=_COLORS[side], lw=1.0, label=side)
             ax.set_ylabel("stroke [mm]")
+            ax.legend(loc="upper right", fontsize=8)
+        else:
+            for side in ("left", "right"):
+                td, yd = _decimate(t, ts[f"actuator_force_{side}_N"].to_numpy(dtype=float))
+                ax.plot(td, yd, color=_COLORS[side], lw=1.0, label=side)
+            ax.set_ylabel("axial force [N]")
             ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     return _png(fig)
@@ -344,6 +362,7 @@ def _html(analysis, events: Events, summ: dict, figures: dict[str, bytes]) -> st
          f" (flag below {params['margin_threshold_m'] * 1e3:g} mm)"],
         ["smallest normal force", ", ".join(f"{_esc(k)} {_num(v, 1, '{:.1f}')} N" for k, v in summ["fz_min_N"].items())],
         ["samples with lift-off", str(summ["lift_off_samples"])],
+        *_actuator_rows(summ.get("actuators") or {}),
         ["steady windows / transients", f"{len(events.steady_windows)} / {len(events.transients)}"],
     ]
     flag_rows = [
@@ -384,13 +403,14 @@ def _html(analysis, events: Events, summ: dict, figures: dict[str, bytes]) -> st
     sw_rows = [
         [_s(w.start_s), _s(w.end_s), _s(w.demand_start_s), _num(w.lateral_accel_m_s2, 1, "{:+.3f}"),
          f"{_mm(w.zmp_y_min_m)} … {_mm(w.zmp_y_max_m)}", _num(w.zmp_y_max_abs_m, 1e3, "{:.1f}"),
-         _num(w.roll_mean_rad, 180 / math.pi, "{:+.2f}"), _num(w.min_margin_m, 1e3, "{:.1f}")]
+         _num(w.roll_mean_rad, 180 / math.pi, "{:+.2f}"), _num(w.min_margin_m, 1e3, "{:.1f}"),
+         _num(w.tau_id_mean_Nm, 1, "{:+.2f}"), _num(w.tau_logged_mean_Nm, 1, "{:+.2f}")]
         for w in events.steady_windows
     ]
     sw_html = _table(
         ["start [s]", "end [s]", "demand constant since [s]", "v·ω [m/s²]", "ZMP y range [mm]", "max |ZMP y| [mm]",
-         "mean roll [deg]", "min margin [mm]"],
-        sw_rows, numeric={0, 1, 2, 3, 5, 6, 7},
+         "mean roll [deg]", "min margin [mm]", "mean τ_id [N m]", "mean τ logged [N m]"],
+        sw_rows, numeric={0, 1, 2, 3, 5, 6, 7, 8, 9},
     ) if sw_rows else "<p>No steady windows.</p>"
     meta = summ["metadata"]
     meta_html = _table(["key", "value"], [[_esc(k), _esc(v)] for k, v in meta.items()]) if meta else "<p>No metadata in the log header.</p>"
@@ -420,7 +440,9 @@ def _html(analysis, events: Events, summ: dict, figures: dict[str, bytes]) -> st
         '<h2 id="forces">Reaction forces</h2>',
         fig("forces", "Normal force on each wheel from the floor; below zero the wheel would lift off."),
         '<h2 id="roll">Roll, posture input and actuators</h2>',
-        fig("roll", "Roll angle, posture control input τ (if logged) and ball-screw strokes."),
+        fig("roll", "Roll angle of the model (from the strokes) and as logged, the posture input: logged τ and "
+                    "the ball screws' roll moment τ_id of Eq. (1), the strokes, and the screws' axial forces "
+                    "(positive pushing the body up)."),
         '<h2 id="support">Support polygon</h2>',
         fig("support", "Top view of the triangle of contact points with the ZMP path and the flagged instants."),
         '<h2 id="events">Events</h2>',
@@ -440,8 +462,30 @@ def _html(analysis, events: Events, summ: dict, figures: dict[str, bytes]) -> st
 # --- writing --------------------------------------------------------------
 
 
-def _fill(directory: Path, analysis, events: Events, summ: dict) -> None:
-    """Write every report file into ``directory`` (``report.html`` last)."""
+def _actuator_rows(act: dict) -> list[list[str]]:
+    """Summary-table rows of the ball screws (none if the solver gave no actuator forces)."""
+    if not act or act.get("tau_id_Nm", {}).get("min") is None:
+        return []
+    rows = [
+        ["ball-screw axial force", f"left {_num(act['force_left_N']['min'], 1, '{:.1f}')} … "
+         f"{_num(act['force_left_N']['max'], 1, '{:.1f}')} N, right {_num(act['force_right_N']['min'], 1, '{:.1f}')} … "
+         f"{_num(act['force_right_N']['max'], 1, '{:.1f}')} N"],
+        ["τ_id = d/2 (F_L − F_R)", f"{_num(act['tau_id_Nm']['min'], 1, '{:+.2f}')} … {_num(act['tau_id_Nm']['max'], 1, '{:+.2f}')} N m"],
+    ]
+    if act.get("tau_id_rms_difference_Nm") is not None:
+        rows.append(["τ_id against the logged τ", f"RMS difference {_num(act['tau_id_rms_difference_Nm'], 1, '{:.3g}')} N m"
+                     f" ({_num(act['tau_id_nrms_difference'], 100, '{:.1f}')} % of the logged τ's RMS)"])
+    if act.get("roll_residual_max_abs_rad") is not None:
+        rows.append(["roll from the strokes − logged roll", f"up to {_num(act['roll_residual_max_abs_rad'], 180 / math.pi, '{:.3g}')} deg"])
+    return rows
+
+
+def _fill(directory: Path, analysis, events: Events, summ: dict, timeseries_file=None) -> None:
+    """Write every report file into ``directory``, each flushed to disk (``report.html`` last).
+
+    ``timeseries_file``: a complete ``timeseries.csv`` written elsewhere on the
+    same file system, moved in instead of writing ``analysis.timeseries``.
+    """
     ts = analysis.timeseries
     threshold = float(events.parameters["overshoot_threshold_m"])
     figures = {
@@ -451,28 +495,21 @@ def _fill(directory: Path, analysis, events: Events, summ: dict) -> None:
         "support": _fig_support(analysis, events, threshold),
     }
     for key, data in figures.items():
-        (directory / f"{key}.png").write_bytes(data)
-    ts.to_csv(directory / "timeseries.csv", index=False, float_format="%.9g")
-    (directory / "summary.json").write_text(json.dumps(summ, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    (directory / "report.html").write_text(_html(analysis, events, summ, figures), encoding="utf-8")
-
-
-def _replace_dir(new: Path, target: Path) -> None:
-    if not target.exists():
-        os.rename(new, target)
-        return
-    old = target.parent / f".{target.name}.old-{uuid.uuid4().hex[:8]}"
-    os.rename(target, old)
-    try:
-        os.rename(new, target)
-    except BaseException:
-        os.rename(old, target)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
+        write_synced(directory / f"{key}.png", data)
+    if timeseries_file is not None:
+        os.replace(timeseries_file, directory / "timeseries.csv")
+    else:
+        with open(directory / "timeseries.csv", "w", encoding="utf-8", newline="") as fh:
+            ts.to_csv(fh, index=False, float_format="%.9g", lineterminator="\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+    write_synced(directory / "summary.json", json.dumps(summ, indent=2, allow_nan=False) + "\n")
+    write_synced(directory / "report.html", _html(analysis, events, summ, figures))
 
 
 def write_report(
-    analysis, events: Events, out_dir: Path | str, name: str | None = None, summ: dict | None = None
+    analysis, events: Events, out_dir: Path | str, name: str | None = None, summ: dict | None = None,
+    timeseries_file: Path | str | None = None,
 ) -> Path:
     """Write the report of one analysed log into ``out_dir/<name>/``.
 
@@ -488,6 +525,11 @@ def write_report(
         Report directory name; default :func:`report_name` (the log's stem).
     summ : dict, optional
         ``summary(analysis, events)`` if the caller already has it.
+    timeseries_file : path, optional
+        A complete ``timeseries.csv`` already written in ``out_dir`` (a long
+        log's, written chunk by chunk); it is moved into the report instead of
+        writing ``analysis.timeseries``, which may then be a reduced frame for
+        the figures.
 
     Returns
     -------
@@ -499,20 +541,16 @@ def write_report(
     Notes
     -----
     The files are written into a hidden temporary directory in ``out_dir``
-    that is renamed to ``<name>`` only when complete; an existing report of
-    that name is replaced only then. If anything fails, the temporary
-    directory is removed and the previous report is left untouched.
+    (``.<name>.tmp-<token>``) that replaces ``<name>`` in one atomic swap
+    only when complete (:func:`zmp_analysis._files.atomic_dir`). If anything
+    fails, the temporary directory is removed and the previous report is left
+    untouched; the leftovers of a killed run are removed by the next write of
+    the same report.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = _safe_name(name) if name is not None else report_name(analysis)
     target = out_dir / stem
-    tmp = Path(tempfile.mkdtemp(prefix=f".{stem}.tmp-", dir=out_dir))
-    try:
-        os.chmod(tmp, 0o755)
-        _fill(tmp, analysis, events, summ if summ is not None else summary(analysis, events))
-        _replace_dir(tmp, target)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with atomic_dir(target) as tmp:
+        _fill(tmp, analysis, events, summ if summ is not None else summary(analysis, events), timeseries_file)
     return target / "report.html"
