@@ -110,12 +110,17 @@ def _cmd_analyze(argv) -> int:
     args = p.parse_args(argv)
 
     from .events import find_events
-    from .pipeline import analyze
+    from .logs import read_log
+    from .pipeline import analyze, physical_limits
     from .report import write_report
     from .robot import load_robot
 
     options = _options(args)
     robot = load_robot(args.robot)
+    # A log no motion of the robot can produce (roll beyond 90°, wheel rates past
+    # the drive's limit, a time column in the wrong unit, a gap too long to
+    # interpolate across for the cutoff in use) is bad input, not a result.
+    limits = physical_limits(options)
     status = EXIT_OK
     for path in args.logs:
         bar = _progress_bar(Path(path).name)
@@ -129,7 +134,8 @@ def _cmd_analyze(argv) -> int:
                     last[0] = step
 
         try:
-            analysis = analyze(path, robot=robot, options=options, progress=progress)
+            log = read_log(path, limits=limits)
+            analysis = analyze(log, robot=robot, options=options, progress=progress)
             events = find_events(analysis)
             report_dir = write_report(analysis, events, args.out)
         except (ZmpError, ValueError, OSError) as exc:

@@ -16,6 +16,11 @@ where ``line`` is the 1-based line number in the file and ``where`` is ``header`
 or ``data row <k>`` (1-based count of samples). For logs built in memory the file
 is ``<in-memory log>`` and rows are given as ``index <i>`` (0-based, as ``iloc``).
 
+With ``limits=PhysicalLimits()`` a well-formed log that no motion of the robot can
+produce (roll beyond ±90°, wheel rates past the drive's limit, a time column in the
+wrong unit, a gap too long to interpolate across) is refused the same way; the
+bounds are the module constants below, each with its reason (docs/bad_input.md).
+
 Floats are written with :func:`repr` (the shortest text that parses back to the
 same double), so :func:`write_log` followed by :func:`read_log` returns
 bit-identical samples and the metadata in the same order.
@@ -46,6 +51,11 @@ __all__ = [
     "UNIT_SUFFIXES",
     "split_unit_suffix",
     "LogData",
+    "PhysicalLimits",
+    "MAX_ABS_ROLL_RAD",
+    "MAX_ABS_WHEEL_RATE_RAD_S",
+    "MIN_MEDIAN_TIME_STEP_S",
+    "MAX_TIME_STEP_S",
     "read_log",
     "write_log",
 ]
@@ -146,6 +156,70 @@ UNIT_SUFFIXES: dict[str, UnitSuffix] = _table(
     UnitSuffix("_mm_s2", "_m_s2", "acceleration", divisor=1000.0),
 )
 
+#: Largest roll angle magnitude a log may hold [rad]. The roll axis lies on the
+#: floor (DESIGN §3), so beyond ±90° the upper body would be inside the floor: that
+#: is no motion the robot can make but a wrong unit (degrees in a ``_rad`` column)
+#: or a corrupt column. A roll below this bound but past tip-over is a well-formed
+#: record of a fall: it is analysed, and the report flags lift-off and lost margin.
+MAX_ABS_ROLL_RAD = math.pi / 2
+
+#: Largest spin rate magnitude of a driven wheel a log may hold [rad/s]. 1000 rad/s
+#: is 9,550 rpm, the no-load speed of a small DC drive motor before its reduction
+#: gear (the wheel turns slower than the motor), and a rim speed of 100 m/s on the
+#: PR1's 0.1 m wheels, whose turning scenario runs at 10 rad/s. A larger value is a
+#: column in another unit (rpm, deg/s, encoder counts per second) or corrupt.
+MAX_ABS_WHEEL_RATE_RAD_S = 1000.0
+
+#: Shortest median time step a log may have [s], i.e. a 100 kHz log. The IMU and
+#: the wheel encoders of a mobile robot are logged at up to a few kHz; a median
+#: step of microseconds means the time column is in another unit than its suffix
+#: says (seconds in a ``time_ms`` column make a 1 kHz log a 1 MHz one).
+MIN_MEDIAN_TIME_STEP_S = 1e-5
+
+#: Longest step between two samples that the replay may interpolate across [s]:
+#: half the period of the default 5 Hz low-pass cutoff (kinematics.DEFAULT_CUTOFF_HZ).
+#: Within a longer step a whole half-wave of the motion that the analysis resolves
+#: can hide, so interpolated reaction forces across it would be invented, not
+#: measured. A uniformly sampled log whose rate is above twice the cutoff (which
+#: the filter needs anyway) never has such a step; a gap in a log does. The CLI
+#: uses ``0.5 / cutoff_hz`` for the cutoff it is given.
+MAX_TIME_STEP_S = 0.1
+
+
+@dataclass(frozen=True)
+class PhysicalLimits:
+    """Bounds beyond which a well-formed log cannot record the robot's motion.
+
+    :func:`read_log` and :meth:`LogData.from_frame` check them when given an
+    instance (``limits=PhysicalLimits()``); the file format itself does not bound
+    values, so a plain read accepts any finite number.
+
+    Attributes
+    ----------
+    max_abs_roll_rad : float
+        Largest |roll_rad| [rad] (:data:`MAX_ABS_ROLL_RAD`).
+    max_abs_wheel_rate_rad_s : float
+        Largest |wheel_left_rad_s|, |wheel_right_rad_s| [rad/s]
+        (:data:`MAX_ABS_WHEEL_RATE_RAD_S`).
+    min_median_time_step_s : float
+        Shortest median step of ``time_s`` [s] (:data:`MIN_MEDIAN_TIME_STEP_S`).
+    max_time_step_s : float
+        Longest single step of ``time_s`` [s] (:data:`MAX_TIME_STEP_S`).
+    """
+
+    max_abs_roll_rad: float = MAX_ABS_ROLL_RAD
+    max_abs_wheel_rate_rad_s: float = MAX_ABS_WHEEL_RATE_RAD_S
+    min_median_time_step_s: float = MIN_MEDIAN_TIME_STEP_S
+    max_time_step_s: float = MAX_TIME_STEP_S
+
+    def __post_init__(self) -> None:
+        for name in ("max_abs_roll_rad", "max_abs_wheel_rate_rad_s", "min_median_time_step_s",
+                     "max_time_step_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise ValueError(f"PhysicalLimits.{name} must be a number > 0, got {value!r}")
+
+
 # Longest first, so "_rad_s" wins over "_s" and "_deg_s" over "_s".
 _SUFFIXES_LONGEST_FIRST = tuple(sorted(UNIT_SUFFIXES, key=len, reverse=True))
 _NAME_RE = re.compile(r"[A-Za-z0-9_]+")
@@ -176,8 +250,14 @@ def split_unit_suffix(name: str) -> tuple[str, UnitSuffix] | None:
     return None
 
 
+# Every character str.splitlines() breaks at (a column name from an alias map may
+# hold any of them), escaped as repr() does, so a message stays one line.
+_LINE_BREAKS = {ord(c): repr(c)[1:-1] for c in
+                "\n\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"}
+
+
 def _one_line(text: str) -> str:
-    return text.replace("\r", "\\r").replace("\n", "\\n")
+    return text.translate(_LINE_BREAKS)
 
 
 def _error(file: str, problem: str, *, line: int | None = None, where: str | None = None,
@@ -202,10 +282,11 @@ class _Rows:
     """Where samples came from, for messages: file lines or in-memory indices."""
 
     def __init__(self, file: str, header_line: int | None = None,
-                 row_lines: list[int] | None = None) -> None:
+                 row_lines: list[int] | None = None, first_row: int = 0) -> None:
         self.file = file
         self.header_line = header_line
         self.row_lines = row_lines
+        self.first_row = first_row  # data rows before row 0 (a block of a streamed file)
 
     def error(self, problem: str, *, row: int | None = None, column: str | None = None,
               header: bool = False) -> LogFormatError:
@@ -219,7 +300,7 @@ class _Rows:
         if self.row_lines is None:
             return _error(self.file, problem, where=f"index {row}", column=column)
         return _error(self.file, problem, line=self.row_lines[row],
-                      where=f"data row {row + 1}", column=column)
+                      where=f"data row {self.first_row + row + 1}", column=column)
 
     def describe(self, row: int) -> str:
         if self.row_lines is None:
@@ -297,9 +378,76 @@ def _check_values(plan: list[tuple[str, str, UnitSuffix]], values: dict[str, np.
         needed = f"at least {min_samples} needed"
         if rows.row_lines is None:
             raise rows.error(f"too few samples to analyse: {n}, {needed}")
+        if n == 1:
+            raise rows.error(f"too few samples to analyse: 1 data row, {needed}", row=0)
         span = f"lines {rows.row_lines[0]}-{rows.row_lines[-1]}"
         raise _error(rows.file, f"too few samples to analyse: {n} data rows, {needed}",
                      where=span)
+
+
+def _check_limits(plan: list[tuple[str, str, UnitSuffix]], values: dict[str, np.ndarray],
+                  rows: _Rows, limits: PhysicalLimits,
+                  cells: dict[str, tuple[str, ...]] | None = None) -> None:
+    """Check the physical limits (values already finite, time strictly increasing)."""
+    source_of = {c: (s, u) for s, c, u in plan}
+
+    def cell(canonical: str, i: int) -> str:
+        source = source_of[canonical][0]
+        if cells is not None:
+            return repr(cells[source][i])
+        return repr(float(values[canonical][i]))
+
+    time_source = source_of["time_s"][0]
+    step_s = np.diff(values["time_s"])
+    if step_s.size:
+        median_s = float(np.median(step_s))
+        if median_s > limits.max_time_step_s:
+            raise rows.error(f"median time step {median_s:.6g} s ({1.0 / median_s:.3g} Hz) is longer "
+                             f"than the {limits.max_time_step_s:g} s the replay may interpolate "
+                             "across (half the period of the low-pass cutoff): sampled too slowly, "
+                             "or the time column is in another unit than its suffix says "
+                             "(milliseconds in a _s column?)", column=time_source)
+        if median_s < limits.min_median_time_step_s:
+            raise rows.error(f"median time step {median_s:.3g} s ({1.0 / median_s:.3g} Hz) is "
+                             f"shorter than {limits.min_median_time_step_s:g} s: no robot log "
+                             "runs that fast; the time column is probably in another unit than "
+                             "its suffix says", column=time_source)
+        gaps = np.flatnonzero(step_s > limits.max_time_step_s)
+        if gaps.size:
+            i = int(gaps[0]) + 1
+            raise rows.error(f"time gap of {float(step_s[i - 1]):.6g} s after {cell('time_s', i - 1)} "
+                             f"({rows.describe(i - 1)}), longer than the "
+                             f"{limits.max_time_step_s:g} s the replay may interpolate across "
+                             "(half the period of the low-pass cutoff); the motion in the gap "
+                             "is unknown: split the log at the gap", row=i, column=time_source)
+
+    def first_beyond(canonical: str, bound: float) -> int | None:
+        bad = np.flatnonzero(np.abs(values[canonical]) > bound)
+        return int(bad[0]) if bad.size else None
+
+    candidates = []
+    i = first_beyond("roll_rad", limits.max_abs_roll_rad)
+    if i is not None:
+        unit = source_of["roll_rad"][1]
+        hint = ("degrees in a _rad column? name it roll_deg" if unit.is_si
+                else "a corrupt column")
+        value = float(values["roll_rad"][i])
+        candidates.append((i, 0, "roll_rad",
+                           f"roll {cell('roll_rad', i)} ({value:.4g} rad = {math.degrees(value):.4g} "
+                           f"deg) beyond ±{limits.max_abs_roll_rad:.4g} rad: the upper body would "
+                           f"be inside the floor ({hint})"))
+    for order, canonical in enumerate(("wheel_left_rad_s", "wheel_right_rad_s"), 1):
+        i = first_beyond(canonical, limits.max_abs_wheel_rate_rad_s)
+        if i is not None:
+            value = float(values[canonical][i])
+            candidates.append((i, order, canonical,
+                               f"wheel spin rate {cell(canonical, i)} ({value:.4g} rad/s) beyond "
+                               f"the physical limit ±{limits.max_abs_wheel_rate_rad_s:g} rad/s "
+                               f"({limits.max_abs_wheel_rate_rad_s * 30 / math.pi:.0f} rpm): rpm, "
+                               "deg/s or encoder counts in a rad/s column, or a corrupt column"))
+    if candidates:
+        i, _order, canonical, problem = min(candidates)
+        raise rows.error(problem, row=i, column=source_of[canonical][0])
 
 
 def _column_order(plan: list[tuple[str, str, UnitSuffix]]) -> list[str]:
@@ -340,6 +488,11 @@ def _frame_values(frame: pd.DataFrame, rows: _Rows, *, require_si: bool = False
     return plan, values
 
 
+def _check_limits_type(limits) -> None:
+    if limits is not None and not isinstance(limits, PhysicalLimits):
+        raise TypeError(f"limits must be a PhysicalLimits or None, got {type(limits).__name__}")
+
+
 def _check_min_samples(min_samples: int) -> None:
     if isinstance(min_samples, bool) or not isinstance(min_samples, int) or min_samples < 1:
         raise ValueError(f"min_samples must be an integer >= 1, got {min_samples!r}")
@@ -371,7 +524,8 @@ class LogData:
 
     @classmethod
     def from_frame(cls, frame: pd.DataFrame, metadata: Mapping[str, str] | None = None, *,
-                   path: str | os.PathLike | None = None, min_samples: int = 10) -> LogData:
+                   path: str | os.PathLike | None = None, min_samples: int = 10,
+                   limits: PhysicalLimits | None = None) -> LogData:
         """Validate an in-memory table as a log, exactly as :func:`read_log` does.
 
         Unit variants (``roll_deg``, ``time_ms``, ...) are converted to SI; the
@@ -388,6 +542,9 @@ class LogData:
             File the log belongs to (used by :attr:`name` and in messages).
         min_samples : int
             Fewest samples accepted [-].
+        limits : PhysicalLimits, optional
+            Also refuse values no motion of the robot can produce (see
+            :class:`PhysicalLimits`); default: not checked.
 
         Returns
         -------
@@ -399,12 +556,15 @@ class LogData:
             On any rule a log file must obey (messages give ``index <i>``, 0-based).
         """
         _check_min_samples(min_samples)
+        _check_limits_type(limits)
         label = _IN_MEMORY if path is None else str(path)
         rows = _Rows(label)
         if not isinstance(frame, pd.DataFrame):
             raise rows.error(f"samples must be a pandas DataFrame, got {type(frame).__name__}")
         plan, values = _frame_values(frame, rows)
         _check_values(plan, values, rows, min_samples)
+        if limits is not None:
+            _check_limits(plan, values, rows, limits)
         meta = _checked_metadata(metadata or {}, label)
         return cls(_frame(plan, values), meta, None if path is None else Path(path))
 
@@ -472,27 +632,57 @@ def _load_aliases(aliases, label: str) -> dict[str, str]:
     return result
 
 
+def _file_error(exc: OSError, label: str) -> LogFormatError:
+    """The one-line error for a log file that cannot be opened or read."""
+    if isinstance(exc, FileNotFoundError):
+        return _error(label, "file not found")
+    if isinstance(exc, IsADirectoryError):
+        return _error(label, "is a directory, not a log file")
+    return _error(label, f"cannot read file: {exc.strerror or exc}")
+
+
 def _read_text(path: Path, label: str) -> str:
     try:
         data = path.read_bytes()
-    except FileNotFoundError:
-        raise _error(label, "file not found") from None
-    except IsADirectoryError:
-        raise _error(label, "is a directory, not a log file") from None
+    except (FileNotFoundError, IsADirectoryError) as exc:
+        raise _file_error(exc, label) from None
     except OSError as exc:
-        raise _error(label, f"cannot read file: {exc.strerror or exc}") from exc
+        raise _file_error(exc, label) from exc
     if not data.strip():
         raise _error(label, "empty file")
+    error = _nul_error(data, label)
+    if error is not None:
+        raise error
+    return _decode(data, label)
+
+
+def _nul_error(data: bytes, label: str, offset: int = 0, line: int = 1) -> LogFormatError | None:
+    """The error for the first NUL byte of ``data`` (a binary file), or None.
+
+    ``offset`` and ``line`` are the byte offset and the 1-based line of ``data[0]``
+    in the file (lines counted by ``\\n``).
+    """
     nul = data.find(b"\x00")
-    if nul >= 0:
-        raise _error(label, f"binary file (NUL byte at byte offset {nul}), not a CSV log",
-                     line=data.count(b"\n", 0, nul) + 1)
+    if nul < 0:
+        return None
+    return _error(label, f"binary file (NUL byte at byte offset {offset + nul}), not a CSV log",
+                  line=line + data.count(b"\n", 0, nul))
+
+
+def _decode(data: bytes, label: str, offset: int = 0, line: int = 1) -> str:
+    """``data`` decoded as UTF-8 (a BOM at file offset 0 is dropped); one-line error if invalid.
+
+    ``offset`` and ``line`` as for :func:`_nul_error`; the message gives the
+    offending byte and its offset in the file.
+    """
+    start = 3 if offset == 0 and data.startswith(b"\xef\xbb\xbf") else 0
     try:
-        return data.decode("utf-8-sig")
+        return str(memoryview(data)[start:], "utf-8")
     except UnicodeDecodeError as exc:
-        raise _error(label, f"binary or non-UTF-8 file: invalid byte 0x{data[exc.start]:02x} "
-                     f"at byte offset {exc.start}",
-                     line=data.count(b"\n", 0, exc.start) + 1) from None
+        bad = start + exc.start
+        raise _error(label, f"binary or non-UTF-8 file: invalid byte 0x{data[bad]:02x} "
+                     f"at byte offset {offset + bad}",
+                     line=line + data.count(b"\n", 0, bad)) from None
 
 
 def _strict_float(cell: str) -> bool:
@@ -512,7 +702,7 @@ def _first_non_numeric(column) -> int | None:
 
 
 def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.PathLike | None = None,
-             min_samples: int = 10) -> LogData:
+             min_samples: int = 10, limits: PhysicalLimits | None = None) -> LogData:
     """Read and validate a log file.
 
     Parameters
@@ -527,6 +717,12 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
         ignored.
     min_samples : int
         Fewest samples accepted [-] (shorter logs cannot be analysed).
+    limits : PhysicalLimits, optional
+        Also refuse a well-formed log that no motion of the robot can produce: a
+        roll beyond ±90°, wheel spin rates beyond the drive's limit, a median time
+        step of microseconds (time column in the wrong unit), a gap in the time
+        stamps too long to interpolate across (see :class:`PhysicalLimits`).
+        Default: not checked (any finite value is accepted).
 
     Returns
     -------
@@ -539,15 +735,39 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
         Missing file, empty or binary file, malformed metadata or alias TOML, bad
         header (unknown unit suffix, duplicate or missing required column), header
         only, ragged row, non-numeric / NaN / inf cell, time not strictly
-        increasing, fewer than ``min_samples`` samples. One-line message naming the
-        file, line, column and problem.
+        increasing, fewer than ``min_samples`` samples, and with ``limits`` a value
+        beyond them. One-line message naming the file, line, column and problem.
     """
     _check_min_samples(min_samples)
+    _check_limits_type(limits)
     label = os.fsdecode(path)
     alias_map = _load_aliases(aliases, label)
     text = _read_text(Path(label), label)
     lines = _LINE_BREAK_RE.split(text)
 
+    metadata, header_index, names = _parse_head(lines, label)
+    header_line = header_index + 1
+    row_lines, kept = _data_lines(lines, header_index + 1)
+    rows = _Rows(label, header_line, row_lines)
+    plan = _canonical_columns(names, rows, alias_map)
+    if not kept:
+        raise rows.error("header only, no data rows", header=True)
+
+    cells_by_row = _split_cells(kept, rows, names)
+    _check_ragged(cells_by_row, names, rows)
+    values, columns = _numeric_values(cells_by_row, names, plan, rows)
+    _check_values(plan, values, rows, min_samples, cells=columns)
+    if limits is not None:
+        _check_limits(plan, values, rows, limits, cells=columns)
+    return LogData(_frame(plan, values), metadata, Path(label))
+
+
+def _parse_head(lines: list[str], label: str) -> tuple[dict[str, str], int, list[str]]:
+    """Metadata lines and header row at the start of a file's ``lines``.
+
+    Returns the metadata, the index of the header line in ``lines`` and the
+    header's column names (stripped). ``lines[0]`` is line 1 of the file.
+    """
     metadata: dict[str, str] = {}
     metadata_line: dict[str, int] = {}
     header_index = None
@@ -570,57 +790,119 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
         raise _error(label, "no header row and no data (only metadata lines)")
     header_line = header_index + 1
     try:
-        header = next(csv.reader([lines[header_index]]))
+        header = _csv_fields(lines[header_index])
     except csv.Error as exc:
-        raise _error(label, f"malformed CSV header: {exc}", line=header_line,
+        raise _error(label, f"malformed CSV header: {_csv_problem(exc)}", line=header_line,
                      where="header") from None
-    names = [name.strip() for name in header]
+    return metadata, header_index, [name.strip() for name in header]
 
+
+def _data_lines(lines: list[str], start: int, first_line: int | None = None
+                ) -> tuple[list[int], list[str]]:
+    """The non-blank lines of ``lines[start:]`` and their 1-based file line numbers.
+
+    ``first_line`` is the file line of ``lines[start]`` (default ``start + 1``).
+    """
     row_lines = []
     kept = []
-    for number, line in enumerate(lines[header_index + 1:], header_line + 1):
+    number0 = start + 1 if first_line is None else first_line
+    for number, line in enumerate(lines[start:], number0):
         if line and not line.isspace():
             row_lines.append(number)
             kept.append(line)
-    rows = _Rows(label, header_line, row_lines)
-    plan = _canonical_columns(names, rows, alias_map)
-    if not kept:
-        raise rows.error("header only, no data rows", header=True)
+    return row_lines, kept
 
-    data_text = "\n".join(kept)
-    if '"' in data_text:
-        cells_by_row = []
-        ends = []
-        reader = csv.reader(kept)
+
+def _csv_fields(line: str) -> list[str]:
+    """Fields of one line of CSV; raises csv.Error on an unclosed or misplaced quote.
+
+    A record is one line: every cell of a log is a number, so a quoted field that
+    runs on over a line break is a stray quote, not data (reading on would merge
+    the rest of the file into one record and report it at its last line).
+    """
+    return next(csv.reader([line], strict=True))
+
+
+def _csv_problem(exc: csv.Error) -> str:
+    text = str(exc)
+    if "unexpected end of data" in text:
+        return "unclosed quote (a field opened with '\"' does not close on this line)"
+    if "expected after" in text:
+        return f"text after the closing quote of a field ({text})"
+    return text
+
+
+def _split_cells(kept: list[str], rows: _Rows, names: list[str] | None = None
+                 ) -> list[list[str]]:
+    """Cells of each data line (CSV quoting honoured when the lines hold quotes).
+
+    Each line is one row (see :func:`_csv_fields`); a quote that does not close
+    on its line is refused there, naming the column it opened in (from ``names``).
+    """
+    if not any('"' in line for line in kept):
+        return [line.split(",") for line in kept]
+    cells_by_row = []
+    for k, line in enumerate(kept):
         try:
-            for cells in reader:
-                cells_by_row.append(cells)
-                ends.append(reader.line_num)
+            cells_by_row.append(_csv_fields(line))
         except csv.Error as exc:
-            raise _error(label, f"malformed CSV: {exc}",
-                         line=row_lines[min(reader.line_num, len(kept)) - 1]) from None
-        rows.row_lines = row_lines = [row_lines[end - 1] for end in ends]
-    else:
-        cells_by_row = [line.split(",") for line in kept]
+            column = None
+            if "unexpected end of data" in str(exc) and names:
+                # Read leniently, the unclosed field is the last one of the line.
+                position = len(next(csv.reader([line]))) - 1
+                column = names[position] if position < len(names) else None
+            raise rows.error(f"malformed CSV: {_csv_problem(exc)}", row=k,
+                             column=column) from None
+    return cells_by_row
 
+
+def _is_comment(cells: list[str]) -> bool:
+    return bool(cells) and cells[0].lstrip().startswith("#")
+
+
+def _check_ragged(cells_by_row: list[list[str]], names: list[str], rows: _Rows) -> None:
+    """Refuse the first row whose field count differs from the header's.
+
+    A comment line or a repeat of the header among the rows (two logs joined
+    with ``cat``) is named as such when it comes first.
+    """
     width = len(names)
     lengths = np.fromiter(map(len, cells_by_row), dtype=np.int64, count=len(cells_by_row))
     ragged = np.flatnonzero(lengths != width)
+    first_name = names[0]
+    foreign = next((k for k, cells in enumerate(cells_by_row)
+                    if _is_comment(cells) or (cells[0].strip() == first_name
+                                              and [c.strip() for c in cells] == names)), None)
+    if foreign is not None and (not ragged.size or foreign <= ragged[0]):
+        if _is_comment(cells_by_row[foreign]):
+            raise rows.error("comment or metadata line among the data rows (metadata lines go "
+                             "before the header; two logs joined?)", row=foreign)
+        raise rows.error(f"the header row repeats (first on line {rows.header_line}); two logs "
+                         "joined?", row=foreign)
     if ragged.size:
         i = int(ragged[0])
         count = int(lengths[i])
         problem = (f"ragged row: {count} fields, expected {width} as in the header "
-                   f"(line {header_line})")
+                   f"(line {rows.header_line})")
         if count < width:
             raise rows.error(problem + "; field missing", row=i, column=names[count])
         raise rows.error(problem + "; extra field after the last column", row=i)
 
+
+def _numeric_values(cells_by_row: list[list[str]], names: list[str],
+                    plan: list[tuple[str, str, UnitSuffix]], rows: _Rows
+                    ) -> tuple[dict[str, np.ndarray], dict[str, tuple[str, ...]]]:
+    """SI values of every column, and the cells by source column name.
+
+    Refuses the first cell (by row, then column) that is not a plain number.
+    """
     columns = dict(zip(names, zip(*cells_by_row)))
     values: dict[str, np.ndarray] = {}
     failed = None
-    strict_ok = data_text.isascii() and "_" not in data_text
     for order, (source, canonical, unit) in enumerate(plan):
         column = columns[source]
+        text = "".join(column)
+        strict_ok = text.isascii() and "_" not in text
         # Fast path: float() on every cell. It accepts a few spellings a log
         # must not use (digit separators, non-ASCII digits), so cells are
         # checked one by one when the text has such characters or float fails.
@@ -642,9 +924,7 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
         text_cell = columns[source][i]
         problem = "empty cell" if not text_cell.strip() else f"non-numeric cell {text_cell!r}"
         raise rows.error(problem, row=i, column=source)
-
-    _check_values(plan, values, rows, min_samples, cells=columns)
-    return LogData(_frame(plan, values), metadata, Path(label))
+    return values, columns
 
 
 def _checked_metadata(metadata: Mapping, label: str) -> dict[str, str]:

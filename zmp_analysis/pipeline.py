@@ -17,10 +17,10 @@ import numpy as np
 import pandas as pd
 
 from . import events, kinematics, newton_euler, zmp
-from .logs import LogData, read_log
+from .logs import MAX_TIME_STEP_S, LogData, PhysicalLimits, read_log
 from .robot import Robot, load_robot
 
-__all__ = ["SOLVERS", "AnalysisOptions", "Analysis", "analyze"]
+__all__ = ["SOLVERS", "AnalysisOptions", "Analysis", "analyze", "physical_limits"]
 
 #: Names accepted for ``AnalysisOptions.solver``.
 SOLVERS = ("exudyn", "newton-euler")
@@ -135,6 +135,19 @@ def _log_column_on_grid(log: LogData, column: str, grid: np.ndarray) -> np.ndarr
     return np.interp(grid, log.samples["time_s"].to_numpy(), log.samples[column].to_numpy())
 
 
+def physical_limits(options: AnalysisOptions) -> PhysicalLimits:
+    """Bounds a log must respect to be analysed with ``options``.
+
+    The roll and wheel-rate bounds and the shortest median step are those of
+    :class:`~zmp_analysis.logs.PhysicalLimits`; the longest gap between two
+    stamps is half the period of the low-pass cutoff, the most that linear
+    interpolation across a gap can stand in for (without a filter, the
+    default :data:`~zmp_analysis.logs.MAX_TIME_STEP_S`).
+    """
+    max_step_s = MAX_TIME_STEP_S if options.cutoff_hz is None else 0.5 / options.cutoff_hz
+    return PhysicalLimits(max_time_step_s=max_step_s)
+
+
 def analyze(
     log: LogData | str | Path,
     robot: Robot | str | Path | None = None,
@@ -147,7 +160,9 @@ def analyze(
     Parameters
     ----------
     log : LogData or path
-        The log, or a path to read with :func:`read_log`.
+        The log, or a path to read with :func:`read_log` and the
+        :func:`physical_limits` of the options (a log no motion of the robot
+        can produce is a :class:`~zmp_analysis.errors.LogFormatError`).
     robot : Robot or path, optional
         Robot description; default the bundled PR1.
     solver : {"exudyn", "newton-euler"}, optional
@@ -161,19 +176,28 @@ def analyze(
     -------
     Analysis
     """
-    if not isinstance(log, LogData):
-        log = read_log(log)
-    if not isinstance(robot, Robot):
-        robot = load_robot(robot)
     options = options or AnalysisOptions()
     if solver is not None and solver != options.solver:
         options = AnalysisOptions(**{**asdict(options), "solver": solver})
+    if not isinstance(log, LogData):
+        log = read_log(log, limits=physical_limits(options))
+    if not isinstance(robot, Robot):
+        robot = load_robot(robot)
 
     traj = kinematics.prescribe(log, robot, cutoff_hz=options.cutoff_hz, rate_hz=options.rate_hz)
     start = time.perf_counter()
     forces = _solve(traj, robot, options.solver, progress=progress)
     solve_seconds = time.perf_counter() - start
+    ts = _timeseries(forces, traj, log, robot)
+    return Analysis(log=log, robot=robot, options=options, trajectory=traj, timeseries=ts, solve_seconds=solve_seconds)
 
+
+def _timeseries(forces: pd.DataFrame, traj, log: LogData, robot: Robot) -> pd.DataFrame:
+    """The timeseries of :class:`Analysis` from the solver's forces on ``traj``.
+
+    Shared with :mod:`zmp_analysis.longlog`, which calls it per chunk (``log``
+    then holds the chunk's samples on the trajectory's grid).
+    """
     # The rigid model determines the lateral floor force of the front axle
     # only as the sum over both wheels (fy_front_N); the per-wheel split the
     # replay's constraint choice produces is not physical and is left out.
@@ -199,5 +223,4 @@ def analyze(
     ts["actuator_right_m"] = traj.actuator_right_m + traj.actuator_common_m
     ts["actuator_common_m"] = traj.actuator_common_m
     order = ["time_s", "fz_left_N", "fz_right_N", "fz_rear_N", "zmp_x_m", "zmp_y_m", "margin_m", "lift_off"]
-    ts = ts[order + [c for c in ts.columns if c not in order]]
-    return Analysis(log=log, robot=robot, options=options, trajectory=traj, timeseries=ts, solve_seconds=solve_seconds)
+    return ts[order + [c for c in ts.columns if c not in order]]

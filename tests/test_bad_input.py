@@ -1,0 +1,541 @@
+"""Bad input through the command line and the API: one line, exit 2, nothing written.
+
+The corpus is tests/data/bad/ (one small file per kind of bad input, named after
+what is wrong) plus cases that only exist at run time: a directory, a missing
+file, an unreadable file and robot descriptions derived from the bundled one
+(negative mass, a mesh that is not watertight, a missing mesh). docs/bad_input.md
+gives the decision for each case; these tests hold the toolkit to it.
+"""
+
+import builtins
+import errno
+import io
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+from types import SimpleNamespace
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from zmp_analysis.cli import main
+from zmp_analysis.errors import LogFormatError
+from zmp_analysis.kinematics import DEFAULT_CUTOFF_HZ
+from zmp_analysis.logs import (
+    MAX_ABS_ROLL_RAD,
+    MAX_ABS_WHEEL_RATE_RAD_S,
+    MAX_TIME_STEP_S,
+    MIN_MEDIAN_TIME_STEP_S,
+    LogData,
+    PhysicalLimits,
+    read_log,
+    write_log,
+)
+from zmp_analysis.robot import bundled_robot_path, load_robot
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "tests" / "data"
+BAD = DATA / "bad"
+VALID_LOG = DATA / "valid_small.csv"
+
+
+def _cli_command() -> list[str]:
+    script = Path(sys.executable).parent / "zmp-analyze"
+    return [str(script)] if script.is_file() else [sys.executable, "-m", "zmp_analysis.cli"]
+
+
+def _run_cli(args, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(_cli_command() + [str(a) for a in args], capture_output=True, text=True,
+                          timeout=300, cwd=cwd)
+
+
+def _snapshot(directory: Path) -> dict[str, bytes]:
+    """Every file below ``directory`` (hidden ones included) with its content."""
+    if not directory.exists():
+        return {}
+    return {str(p.relative_to(directory)): (p.read_bytes() if p.is_file() else b"<dir>")
+            for p in sorted(directory.rglob("*"))}
+
+
+# --- inputs built at run time -------------------------------------------------------
+
+def _fixture(name):
+    def make(tmp_path):
+        path = BAD / name
+        return [path, "--solver", "newton-euler"], path
+    make.fixture = name
+    return make
+
+
+def _directory(tmp_path):
+    path = tmp_path / "a_directory.csv"
+    path.mkdir()
+    return [path, "--solver", "newton-euler"], path
+
+
+def _missing_file(tmp_path):
+    path = tmp_path / "no_such_log.csv"
+    return [path, "--solver", "newton-euler"], path
+
+
+def _robot_copy(tmp_path) -> Path:
+    """A copy of the bundled robot description and its meshes in ``tmp_path/robot``."""
+    source = bundled_robot_path().parent
+    target = tmp_path / "robot"
+    target.mkdir()
+    for item in source.iterdir():
+        if item.suffix in (".toml", ".stl"):
+            shutil.copy(item, target / item.name)
+    return target / "robot.toml"
+
+
+def _last_part(toml_path: Path) -> dict:
+    """The last part of the description: every part before it is loaded first."""
+    return tomllib.loads(toml_path.read_text())["parts"][-1]
+
+
+def _negative_mass(tmp_path):
+    toml = _robot_copy(tmp_path)
+    part = _last_part(toml)
+    key = "mass_kg" if "mass_kg" in part else "density_kg_m3"
+    text = toml.read_text()
+    start = text.index(f'name = "{part["name"]}"')
+    match = re.compile(rf"^{key}\s*=\s*", re.M).search(text, start)
+    text = text[:match.end()] + "-" + text[match.end():]
+    toml.write_text(text)
+    assert _last_part(toml)[key] < 0
+    return [VALID_LOG, "--robot", toml, "--solver", "newton-euler"], toml
+
+
+def _not_watertight(tmp_path):
+    toml = _robot_copy(tmp_path)
+    mesh = toml.parent / _last_part(toml)["mesh"]
+    shutil.copy(BAD / "open_box.stl", mesh)
+    return [VALID_LOG, "--robot", toml, "--solver", "newton-euler"], mesh.resolve()
+
+
+def _missing_mesh(tmp_path):
+    toml = _robot_copy(tmp_path)
+    mesh = toml.parent / _last_part(toml)["mesh"]
+    mesh.unlink()
+    return [VALID_LOG, "--robot", toml, "--solver", "newton-euler"], mesh.resolve()
+
+
+def _invalid_toml(tmp_path):
+    toml = BAD / "invalid_toml_robot.toml"
+    return [VALID_LOG, "--robot", toml, "--solver", "newton-euler"], toml
+
+
+def _robot_is_directory(tmp_path):
+    path = tmp_path / "robot_dir"
+    path.mkdir()
+    return [VALID_LOG, "--robot", path, "--solver", "newton-euler"], path
+
+
+_LAST_PART = _last_part(bundled_robot_path())
+_LAST_PART_NAME = repr(_LAST_PART["name"])
+_LAST_PART_MASS_KEY = "'mass_kg'" if "mass_kg" in _LAST_PART else "'density_kg_m3'"
+
+
+# --- the corpus: case, how to build it, pieces the one-line message must contain -----
+
+CASES = [
+    # malformed CSV (DESIGN §4.1)
+    ("missing_required_column", _fixture("missing_required_column.csv"),
+     ["line 3 (header)", "missing required column(s) wheel_right_rad_s",
+      "found columns: time_s, roll_rad, wheel_left_rad_s, actuator_left_m"]),
+    ("non_numeric_cell", _fixture("non_numeric_cell.csv"),
+     ["line 8 (data row 5)", "column 'roll_rad'", "non-numeric cell 'abc'"]),
+    ("empty_cell", _fixture("empty_cell.csv"),
+     ["line 10 (data row 7)", "column 'wheel_left_rad_s'", "empty cell"]),
+    ("nan_cell", _fixture("nan_cell.csv"),
+     ["line 7 (data row 4)", "column 'roll_rad'", "NaN or inf value 'nan'"]),
+    ("inf_cell", _fixture("inf_cell.csv"),
+     ["line 12 (data row 9)", "column 'wheel_right_rad_s'", "NaN or inf value 'inf'"]),
+    ("overflowing_number", _fixture("overflowing_number.csv"),
+     ["line 8 (data row 5)", "column 'wheel_right_rad_s'", "NaN or inf value '1e400'"]),
+    ("time_not_increasing", _fixture("time_not_increasing.csv"),
+     ["line 9 (data row 6)", "column 'time_s'", "not strictly increasing",
+      "'0.04' follows '0.04' (line 8)"]),
+    ("too_few_samples", _fixture("too_few_samples.csv"),
+     ["lines 4-8", "too few samples to analyse: 5 data rows, at least 10 needed"]),
+    ("one_sample", _fixture("one_sample.csv"),
+     ["line 4 (data row 1)", "too few samples to analyse: 1 data row, at least 10 needed"]),
+    ("unknown_unit_suffix", _fixture("unknown_unit_suffix.csv"),
+     ["line 3 (header)", "column 'pitch_degrees'", "unknown unit suffix", "_deg_s"]),
+    ("empty_file", _fixture("empty_file.csv"), ["empty file"]),
+    ("binary_file", _fixture("binary_file.csv"),
+     ["line 3", "binary file (NUL byte at byte offset 29)"]),
+    ("not_utf8", _fixture("not_utf8.csv"),
+     ["line 1", "non-UTF-8", "invalid byte 0xfc at byte offset 13"]),
+    ("header_only", _fixture("header_only.csv"), ["line 3 (header)", "header only, no data rows"]),
+    ("ragged_row", _fixture("ragged_row.csv"),
+     ["line 11 (data row 8)", "column 'wheel_right_rad_s'", "ragged row: 3 fields, expected 4"]),
+    ("truncated_last_row", _fixture("truncated_last_row.csv"),
+     ["line 15 (data row 12)", "column 'wheel_left_rad_s'", "ragged row: 2 fields, expected 4"]),
+    ("decimal_comma", _fixture("decimal_comma.csv"),
+     ["line 4 (data row 1)", "ragged row: 8 fields, expected 4", "extra field"]),
+    ("duplicate_column", _fixture("duplicate_column.csv"),
+     ["line 3 (header)", "column 'roll_rad'", "duplicate column (columns 2 and 5)"]),
+    ("duplicate_after_unit_conversion", _fixture("duplicate_after_unit_conversion.csv"),
+     ["line 3 (header)", "column 'roll_rad'", "'roll_deg' and 'roll_rad' both give roll_rad"]),
+    ("space_in_column_name", _fixture("space_in_column_name.csv"),
+     ["line 3 (header)", "column 'roll rad'", "invalid column name"]),
+    ("semicolon_separator", _fixture("semicolon_separator.csv"),
+     ["line 3 (header)", "column 'time_s;roll_rad;wheel_left_rad_s;wheel_right_rad_s'",
+      "invalid column name"]),
+    ("trailing_comma", _fixture("trailing_comma.csv"),
+     ["line 3 (header)", "empty column name (column 5)"]),
+    ("metadata_line_without_colon", _fixture("metadata_line_without_colon.csv"),
+     ["line 2", "'# key: value'", "'# recorded in the lab'"]),
+    ("duplicate_metadata_key", _fixture("duplicate_metadata_key.csv"),
+     ["line 3", "duplicate metadata key 'robot' (first on line 1)"]),
+    ("concatenated_logs", _fixture("concatenated_logs.csv"),
+     ["line 16 (data row 13)", "comment or metadata line among the data rows", "two logs joined"]),
+    ("repeated_header", _fixture("repeated_header.csv"),
+     ["line 16 (data row 13)", "the header row repeats (first on line 3)"]),
+    ("unclosed_quote", _fixture("unclosed_quote.csv"),
+     ["line 6 (data row 3)", "column 'roll_rad'", "unclosed quote"]),
+    # well-formed, but no motion of the robot produces it (PhysicalLimits)
+    ("roll_degrees_in_rad_column", _fixture("roll_degrees_in_rad_column.csv"),
+     ["line 9 (data row 6)", "column 'roll_rad'", "roll '-1.75'", "inside the floor", "roll_deg"]),
+    ("wheel_rate_implausible", _fixture("wheel_rate_implausible.csv"),
+     ["line 4 (data row 1)", "column 'wheel_left_rad_s'", "'100000.0'",
+      "beyond the physical limit ±1000 rad/s"]),
+    ("time_gap_3s", _fixture("time_gap_3s.csv"),
+     ["line 104 (data row 101)", "column 'time_s'", "time gap of 3.001 s after '0.099' (line 103)",
+      "split the log at the gap"]),
+    ("time_ms_holding_seconds", _fixture("time_ms_holding_seconds.csv"),
+     ["column 'time_ms'", "median time step 1e-06 s", "another unit"]),
+    ("time_s_holding_milliseconds", _fixture("time_s_holding_milliseconds.csv"),
+     ["column 'time_s'", "median time step 1 s (1 Hz)", "milliseconds in a _s column"]),
+    # the path itself
+    ("directory", _directory, ["is a directory, not a log file"]),
+    ("missing_file", _missing_file, ["file not found"]),
+    # the robot description (--robot)
+    ("invalid_toml_robot", _invalid_toml, ["TOML syntax error", "line 9, column 13"]),
+    ("robot_is_directory", _robot_is_directory, ["cannot read robot description"]),
+    ("negative_mass_robot", _negative_mass,
+     [f"part {_LAST_PART_NAME}", f"{_LAST_PART_MASS_KEY} must be > 0, got -"]),
+    ("not_watertight_mesh", _not_watertight,
+     [f"part {_LAST_PART_NAME}", "mesh is not watertight"]),
+    ("missing_mesh", _missing_mesh, [f"part {_LAST_PART_NAME}", "mesh file not found"]),
+]
+
+
+def test_corpus_has_every_kind_and_every_fixture_is_used():
+    # Fails if a fixture in tests/data/bad/ has no case here (or a case lost its
+    # fixture), or if the corpus shrinks below the 20 kinds it must cover.
+    assert len(CASES) >= 20
+    used = {"open_box.stl", "roll_past_tip_over.csv", "form_feed_in_column_name.csv",
+            "invalid_toml_robot.toml"}
+    used |= {make.fixture for _id, make, _pieces in CASES if hasattr(make, "fixture")}
+    assert used == {p.name for p in BAD.iterdir()}
+
+
+def _run_in_process(args, capsys) -> SimpleNamespace:
+    """The CLI's main() in this process: an exception escaping it fails the test."""
+    from zmp_analysis import cli
+
+    capsys.readouterr()
+    try:
+        code = cli.main([str(a) for a in args])
+    except SystemExit as exc:  # argparse usage errors
+        code = exc.code
+    captured = capsys.readouterr()
+    return SimpleNamespace(returncode=code, stdout=captured.out, stderr=captured.err)
+
+
+#: Cases also run through a real ``zmp-analyze`` process in the default suite (the
+#: whole corpus runs that way with ``-m slow``): a log format error, a physical
+#: limit, a path error and a robot error.
+SUBPROCESS_SAMPLE = {"nan_cell", "wheel_rate_implausible", "directory", "negative_mass_robot"}
+
+
+@pytest.mark.parametrize("make, pieces", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_through_cli(tmp_path, capsys, make, pieces):
+    # A user running zmp-analyze on bad input: fails unless the exit code is 2, stderr is
+    # exactly one line naming the file and holding every expected piece (location and
+    # problem), no exception escapes (no traceback), and an earlier report of that name
+    # is untouched. In this process, for speed; see the subprocess variants below.
+    _check_refused(tmp_path, make, pieces, lambda args: _run_in_process(args, capsys))
+
+
+@pytest.mark.parametrize(
+    "make, pieces",
+    [pytest.param(*c[1:], id=c[0], marks=() if c[0] in SUBPROCESS_SAMPLE else pytest.mark.slow) for c in CASES],
+)
+def test_bad_input_through_cli_subprocess(tmp_path, make, pieces):
+    # The same through a real zmp-analyze process (its own interpreter start-up, its
+    # own stderr): a traceback printed by the interpreter would show here.
+    _check_refused(tmp_path, make, pieces, _run_cli)
+
+
+def _check_refused(tmp_path, make, pieces, run):
+    args, named = make(tmp_path)
+    out = tmp_path / "out"
+    earlier = out / Path(str(args[0])).stem
+    earlier.mkdir(parents=True)
+    (earlier / "report.html").write_text("earlier report")
+    (earlier / "summary.json").write_text("{}")
+    before = _snapshot(out)
+
+    proc = run([*args, "--out", out])
+
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr + proc.stdout
+    assert proc.stdout == ""
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and proc.stderr.endswith("\n"), proc.stderr
+    line = lines[0]
+    assert line.startswith("zmp-analyze: "), line
+    assert str(named) in line, line
+    for piece in pieces:
+        assert piece in line, (piece, line)
+    assert _snapshot(out) == before
+
+
+def test_failed_run_creates_no_output_directory(tmp_path):
+    # Fails if a run refused for a bad log or a bad robot leaves an (empty) report
+    # tree behind where there was none.
+    for make in (_fixture("nan_cell.csv"), _invalid_toml):
+        out = tmp_path / f"out_{make.__name__}"
+        args, _named = make(tmp_path)
+        proc = _run_cli([*args, "--out", out])
+        assert proc.returncode == 2, proc.stderr
+        assert not out.exists()
+
+
+# --- the unreadable file ------------------------------------------------------------
+
+def _deny_reading(monkeypatch, target: Path) -> None:
+    """Make every open() of ``target`` raise PermissionError, as mode 000 does for non-root."""
+    real_open = io.open
+
+    def guarded_open(file, *args, **kwargs):
+        if isinstance(file, (str, bytes, os.PathLike)) and os.fsdecode(file) == str(target):
+            raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(target))
+        return real_open(file, *args, **kwargs)
+
+    monkeypatch.setattr(io, "open", guarded_open)
+    monkeypatch.setattr(builtins, "open", guarded_open)
+
+
+def test_unreadable_log_in_process(tmp_path, monkeypatch, capsys):
+    # Fails if a log that cannot be opened (permission denied) is anything but a one-line
+    # LogFormatError naming the file and the OS reason, or an exit-2 one-liner in the CLI.
+    log = tmp_path / "locked.csv"
+    shutil.copy(VALID_LOG, log)
+    _deny_reading(monkeypatch, log)
+    with pytest.raises(LogFormatError) as info:
+        read_log(log)
+    message = str(info.value)
+    assert message == f"{log}: cannot read file: Permission denied"
+
+    out = tmp_path / "out"
+    code = main([str(log), "--solver", "newton-euler", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert captured.err.splitlines() == [f"zmp-analyze: {log}: cannot read file: Permission denied"]
+    assert not out.exists()
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0,
+                    reason="running as root: root opens a file whatever its mode or its "
+                           "directory's, so no file is unreadable to a subprocess; "
+                           "test_unreadable_log_in_process covers the case in-process")
+def test_unreadable_log_through_cli(tmp_path):
+    # Fails if a log in a directory the user may not read gives anything but exit 2
+    # and one line naming the file and the permission problem.
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    log = locked / "run.csv"
+    shutil.copy(VALID_LOG, log)
+    locked.chmod(0)
+    try:
+        proc = _run_cli([log, "--solver", "newton-euler", "--out", tmp_path / "out"])
+    finally:
+        locked.chmod(0o755)
+    assert proc.returncode == 2
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and str(log) in lines[0] and "Permission denied" in lines[0]
+    assert "Traceback" not in proc.stderr
+
+
+# --- physically impossible but well-formed: analysed and flagged --------------------
+
+def _summary(out: Path, stem: str) -> dict:
+    return json.loads((out / stem / "summary.json").read_text())
+
+
+def test_roll_past_tip_over_is_analysed_and_flagged(tmp_path):
+    # A replayed fall (roll ramps to 60 deg, past the static tip-over angle): fails unless
+    # the report is written with exit 0, flags lift-off and lost margin, and the
+    # timeseries shows the left wheel pulled by the floor once the lean is held.
+    out = tmp_path / "out"
+    proc = _run_cli([BAD / "roll_past_tip_over.csv", "--solver", "newton-euler", "--out", out])
+    assert proc.returncode == 0, proc.stderr
+    summary = _summary(out, "roll_past_tip_over")
+    kinds = {flag["kind"] for flag in summary["flags"]}
+    assert {"lift_off", "margin"} <= kinds
+    assert summary["min_margin_m"] < 0
+    ts = pd.read_csv(out / "roll_past_tip_over" / "timeseries.csv")
+    held = ts[ts["time_s"] > 1.2]
+    # Static tip-over: the ground projection of the COM, -h sin(theta), lies beyond
+    # the right contact (y = -b/2) once sin(theta) > b / (2 h); 60 deg is far past it.
+    robot = load_robot()
+    assert math.sin(math.radians(60)) > 0.5 * robot.track_m / robot.com_height_m
+    assert (held["fz_left_N"] < 0).all() and held["lift_off"].all()
+    assert (held["margin_m"] < 0).all()
+
+
+def test_roll_past_tip_over_fails_with_fail_on_flag(tmp_path):
+    # Fails unless --fail-on-flag turns the flagged fall into exit 1 (still one report).
+    out = tmp_path / "out"
+    proc = _run_cli([BAD / "roll_past_tip_over.csv", "--solver", "newton-euler", "--out", out,
+                     "--fail-on-flag"])
+    assert proc.returncode == 1, proc.stderr
+    assert (out / "roll_past_tip_over" / "report.html").is_file()
+
+
+def test_small_lean_of_the_same_log_is_not_flagged(tmp_path, capsys):
+    # Control for the two tests above: the same log with the roll scaled down to a
+    # 5 deg lean must give no lift-off or margin flag, so those flags come from the lean.
+    log = read_log(BAD / "roll_past_tip_over.csv")
+    frame = log.samples.copy()
+    frame["roll_rad"] *= 5.0 / 60.0
+    path = tmp_path / "small_lean.csv"
+    write_log(LogData.from_frame(frame, log.metadata), path)
+    out = tmp_path / "out"
+    code = main([str(path), "--solver", "newton-euler", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    kinds = {flag["kind"] for flag in _summary(out, "small_lean")["flags"]}
+    assert not kinds & {"lift_off", "margin"}
+
+
+# --- the physical limits ------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["roll_degrees_in_rad_column.csv", "wheel_rate_implausible.csv",
+                                  "time_gap_3s.csv", "time_ms_holding_seconds.csv",
+                                  "time_s_holding_milliseconds.csv"])
+def test_implausible_logs_are_well_formed_and_refused_only_by_the_limits(name):
+    # Fails if one of these logs breaks a format rule (then the case would test the
+    # format, not the limits) or if the limits let it through.
+    assert len(read_log(BAD / name)) >= 10
+    with pytest.raises(LogFormatError):
+        read_log(BAD / name, limits=PhysicalLimits())
+
+
+def _log_frame(n=200, step_s=0.01, roll_rad=0.0, wheel_rad_s=5.0):
+    t = np.arange(n) * step_s
+    return pd.DataFrame({"time_s": t, "roll_rad": np.full(n, roll_rad),
+                         "wheel_left_rad_s": np.full(n, wheel_rad_s),
+                         "wheel_right_rad_s": np.full(n, wheel_rad_s)})
+
+
+@pytest.mark.parametrize("column, limit, make", [
+    ("roll_rad", MAX_ABS_ROLL_RAD, lambda v: _log_frame(roll_rad=v)),
+    ("wheel_left_rad_s", MAX_ABS_WHEEL_RATE_RAD_S, lambda v: _log_frame(wheel_rad_s=v)),
+])
+def test_value_limits_are_where_the_constants_say(column, limit, make):
+    # Fails if a value just inside a documented limit is refused or one just beyond
+    # it (either sign) is accepted, i.e. if the code and the constant disagree.
+    for sign in (1.0, -1.0):
+        LogData.from_frame(make(sign * limit * (1 - 1e-9)), limits=PhysicalLimits())
+        with pytest.raises(LogFormatError, match=rf"index 0, column '{column}'"):
+            LogData.from_frame(make(sign * limit * (1 + 1e-9)), limits=PhysicalLimits())
+
+
+def test_time_step_limits_are_where_the_constants_say():
+    # Fails if the median-step and gap limits do not sit at their documented values.
+    LogData.from_frame(_log_frame(step_s=MIN_MEDIAN_TIME_STEP_S * 1.01), limits=PhysicalLimits())
+    with pytest.raises(LogFormatError, match="median time step"):
+        LogData.from_frame(_log_frame(step_s=MIN_MEDIAN_TIME_STEP_S * 0.99), limits=PhysicalLimits())
+    def with_gap(gap_s):
+        frame = _log_frame(step_s=0.001)
+        frame.loc[100:, "time_s"] = 0.099 + gap_s + 0.001 * np.arange(100)
+        return frame
+
+    LogData.from_frame(with_gap(MAX_TIME_STEP_S * (1 - 1e-6)), limits=PhysicalLimits())
+    with pytest.raises(LogFormatError, match=r"index 100, column 'time_s': time gap of 0\.1001 s"):
+        LogData.from_frame(with_gap(MAX_TIME_STEP_S * 1.001), limits=PhysicalLimits())
+
+
+def test_gap_limit_is_half_the_period_of_the_default_cutoff():
+    # Fails if the documented gap limit drifts from the filter it is derived from.
+    assert MAX_TIME_STEP_S == pytest.approx(0.5 / DEFAULT_CUTOFF_HZ, rel=1e-12)
+
+
+def test_cli_gap_limit_follows_the_cutoff(tmp_path, capsys):
+    # A 0.15 s gap is too long to interpolate across under the default 5 Hz cutoff
+    # (limit 0.1 s) but not under a 2 Hz cutoff (limit 0.25 s): fails if the CLI does
+    # not derive the limit from the cutoff it is given.
+    frame = _log_frame(n=600, step_s=0.005)
+    frame.loc[300:, "time_s"] += 0.15
+    path = tmp_path / "gap_150ms.csv"
+    write_log(LogData.from_frame(frame), path)
+    code = main([str(path), "--solver", "newton-euler", "--out", str(tmp_path / "a")])
+    err = capsys.readouterr().err
+    assert code == 2 and "time gap of 0.155 s" in err
+    code = main([str(path), "--solver", "newton-euler", "--out", str(tmp_path / "b"),
+                 "--cutoff-hz", "2"])
+    assert code == 0, capsys.readouterr().err
+
+
+def test_limits_are_off_for_a_plain_read():
+    # The file format bounds no value (the round trip of any finite double is exact);
+    # fails if a plain read_log / from_frame started applying the physical limits.
+    LogData.from_frame(_log_frame(roll_rad=10.0, wheel_rad_s=1e6))
+    with pytest.raises(ValueError):
+        PhysicalLimits(max_abs_roll_rad=0.0)
+    with pytest.raises(TypeError):
+        read_log(VALID_LOG, limits={"max_abs_roll_rad": 1.0})
+
+
+# --- regressions found by tests/test_fuzz_reader.py ---------------------------------
+
+def test_unclosed_quote_is_reported_where_it_opens():
+    # Fuzzing found that a stray quote made the reader merge the rest of the file into
+    # one record and report a ragged row at the last line. Fails unless the line and
+    # column where the quote opens are named.
+    message = str(pytest.raises(LogFormatError, read_log, BAD / "unclosed_quote.csv").value)
+    assert message == (f"{BAD / 'unclosed_quote.csv'}, line 6 (data row 3), column 'roll_rad': "
+                       "malformed CSV: unclosed quote (a field opened with '\"' does not close "
+                       "on this line)")
+
+
+def test_line_break_characters_in_names_keep_the_message_on_one_line():
+    # Fuzzing found that a recorded column name holding a form feed (kept through an
+    # alias map) split the message into two lines for str.splitlines() and terminals.
+    path = BAD / "form_feed_in_column_name.csv"
+    with pytest.raises(LogFormatError) as info:
+        read_log(path, aliases={"imu\x0croll": "imu_roll_rad"})
+    message = str(info.value)
+    assert len(message.splitlines()) == 1
+    assert "found columns: time_s, imu\\x0croll, wheel_left_rad_s" in message
+    assert message.startswith(f"{path}, line 3 (header): missing required column(s) roll_rad")
+
+
+def test_batch_and_api_apply_the_physical_limits(tmp_path):
+    # Fails if the limits guard only the single-log command: analyze(path) must refuse
+    # the implausible log with a LogFormatError naming the column, and a batch must
+    # list it as failed (exit 1) while still writing the good log's report.
+    import zmp_analysis as za
+    from zmp_analysis.batch import run_batch
+
+    bad = BAD / "wheel_rate_implausible.csv"
+    with pytest.raises(za.LogFormatError, match="wheel_"):
+        za.analyze(bad, solver="newton-euler")
+    result = run_batch([VALID_LOG, bad], tmp_path / "out", options=za.AnalysisOptions(solver="newton-euler"),
+                       jobs=1, progress=False)
+    assert result.n_ok == 1 and result.n_failed == 1
+    (failed,) = result.failed
+    assert "wheel_" in failed.error
+    assert (tmp_path / "out" / VALID_LOG.stem / "report.html").is_file()
