@@ -660,3 +660,34 @@ def test_bundled_log_agrees_with_newton_euler(log_name):
     for side in ("left", "right"):
         np.testing.assert_allclose(ours[f"actuator_force_{side}_N"], ref[f"actuator_force_{side}_N"], atol=5e-3)
     np.testing.assert_allclose(ours["tau_id_Nm"], ref["tau_id_Nm"], atol=2e-3)
+
+
+def test_parallel_replay_joins_its_parts_seamlessly():
+    # A 6 s stretch of the bundled turning log (turn-in, steady turn) replayed in
+    # three parts side by side against one replay. Each part starts 100 steps early
+    # through the logged motion (after its pre-roll), so away from the joins the
+    # parts follow the same integration and agree to the Newton tolerance; the
+    # bound 1e-7 m of ZMP and 1e-3 N is far below the integrator's own error
+    # against Newton–Euler (5.7e-7 m on this log) and would catch a part offset by
+    # one sample (~1e-4 m) or a join without warm-up (the start-up transient).
+    from pathlib import Path
+
+    from zmp_analysis import kinematics
+    from zmp_analysis.logs import read_log
+    from zmp_analysis.robot import load_robot
+
+    robot = load_robot()
+    log = read_log(Path(__file__).resolve().parents[1] / "logs" / "turning_default.csv")
+    traj = kinematics.prescribe(log, robot).slice(2000, 8000)
+    one = replay.replay(traj, robot)
+    parts = replay.replay_parallel(traj, robot, 3)
+    assert list(parts.columns) == list(one.columns) and len(parts) == len(one)
+    np.testing.assert_array_equal(parts["time_s"], traj.time_s)
+    np.testing.assert_allclose(zmp_of(parts)[1], zmp_of(one)[1], atol=1e-7)
+    for col in ("fz_left_N", "fz_right_N", "fz_rear_N", "actuator_force_left_N", "tau_id_Nm"):
+        np.testing.assert_allclose(parts[col], one[col], atol=1e-3, err_msg=col)
+    # too short for two parts of MIN_SAMPLES_PER_PART: the plain replay
+    short = traj.slice(0, replay.MIN_SAMPLES_PER_PART + 10)
+    np.testing.assert_array_equal(replay.replay_parallel(short, robot, 4).to_numpy(), replay.replay(short, robot).to_numpy())
+    with pytest.raises(ValueError, match="jobs"):
+        replay.replay_parallel(traj, robot, 0)

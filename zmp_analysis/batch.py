@@ -33,7 +33,7 @@ import sys
 import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ._files import clean_stale, write_atomic
@@ -507,6 +507,9 @@ def run_batch(
     clean_stale(out)  # what a killed earlier run left under temporary names
     names = _unique_names(files)
     options = options or AnalysisOptions()
+    if (jobs > 1 or scheduler is not None) and options.replay_jobs > 1:
+        # The logs already run side by side: one process per replay.
+        options = replace(options, replay_jobs=1)
     out_abs = str(out.resolve())
     robot_arg = None if robot_path is None else str(Path(robot_path).resolve())
     # Absolute paths: workers of a cluster need not share the caller's cwd.

@@ -149,11 +149,24 @@ from .robot import BODIES, GRAVITY_M_S2
 
 __all__ = [
     "RESULT_COLUMNS",
+    "PARALLEL_WARMUP_STEPS",
+    "MIN_SAMPLES_PER_PART",
     "ReplaySettings",
     "ReplayModel",
     "build_model",
     "replay",
+    "replay_parallel",
 ]
+
+#: Steps a part of a parallel replay integrates through the logged motion
+#: before its first kept sample (after the model's own pre-roll). The pre-roll
+#: leaves 0.5**40 of the start-up transient; 100 more steps make the part's
+#: state independent of where it started to the Newton tolerance.
+PARALLEL_WARMUP_STEPS = 100
+
+#: Shortest part worth a process of its own [samples]: below it the model
+#: build, the pre-roll and the warm-up outweigh the gain.
+MIN_SAMPLES_PER_PART = 2000
 
 #: Columns of the DataFrame returned by :func:`replay`, in order.
 RESULT_COLUMNS = (
@@ -1058,3 +1071,76 @@ def replay(traj, robot, settings: ReplaySettings | None = None, progress=None) -
     settings = settings or ReplaySettings()
     model = build_model(robot, traj, preroll_steps=settings.preroll_steps)
     return model.run(settings, progress=progress)
+
+
+# State handed to forked workers of replay_parallel (inherited, not pickled).
+_PARALLEL: dict = {}
+
+
+def _replay_part(index: int) -> pd.DataFrame:
+    traj, robot, settings, parts, progress = (
+        _PARALLEL[k] for k in ("traj", "robot", "settings", "parts", "progress")
+    )
+    start, keep, stop = parts[index]
+
+    def report(fraction: float) -> None:
+        progress[index] = fraction
+
+    out = replay(traj.slice(start, stop), robot, settings, progress=report)
+    return out.iloc[keep - start :].reset_index(drop=True)
+
+
+def replay_parallel(traj, robot, jobs: int, settings: ReplaySettings | None = None, progress=None) -> pd.DataFrame:
+    """:func:`replay` with the trajectory cut into ``jobs`` parts replayed side by side.
+
+    Part k keeps samples ``[a_k, a_{k+1})`` and is replayed from
+    ``a_k − PARALLEL_WARMUP_STEPS`` (after its own pre-roll), the warm-up rows
+    dropped; the first part starts at the first sample like :func:`replay`. The
+    kinematics are the whole trajectory's, so the parts join seamlessly: they
+    differ from one replay by the Newton tolerance (see the tests). Each part runs
+    in a forked process (the trajectory and robot are inherited, not copied);
+    with one job, a trajectory too short for two parts of
+    :data:`MIN_SAMPLES_PER_PART`, or no ``fork`` start method, it is :func:`replay`.
+
+    Parameters
+    ----------
+    traj, robot, settings, progress
+        As for :func:`replay`; ``progress`` gets the mean fraction of the parts.
+    jobs : int
+        Number of parts and processes (>= 1).
+
+    Returns
+    -------
+    pandas.DataFrame
+        As :func:`replay`.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    if int(jobs) != jobs or jobs < 1:
+        raise ValueError(f"replay_parallel: jobs must be an integer >= 1, got {jobs!r}")
+    n = len(traj)
+    jobs = min(int(jobs), max(1, n // MIN_SAMPLES_PER_PART))
+    if jobs == 1 or "fork" not in mp.get_all_start_methods():
+        return replay(traj, robot, settings, progress=progress)
+    settings = settings or ReplaySettings()
+    bounds = np.linspace(0, n, jobs + 1).round().astype(int)
+    parts = [(max(0, int(a) - PARALLEL_WARMUP_STEPS), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    ctx = mp.get_context("fork")
+    shared = ctx.Array("d", jobs, lock=False)
+    _PARALLEL.update(traj=traj, robot=robot, settings=settings, parts=parts, progress=shared)
+    try:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            futures = [pool.submit(_replay_part, k) for k in range(jobs)]
+            if progress is not None:
+                while not all(f.done() for f in futures):
+                    progress(float(np.mean(shared[:])))
+                    time.sleep(0.2)
+            results = [f.result() for f in futures]
+    finally:
+        _PARALLEL.clear()
+    if progress is not None:
+        progress(1.0)
+    out = pd.concat(results, ignore_index=True)
+    out["time_s"] = np.asarray(traj.time_s, float)
+    return out
