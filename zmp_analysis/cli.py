@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -77,12 +78,24 @@ def _add_analysis_options(p: argparse.ArgumentParser) -> None:
         "--margin-threshold-m", type=float, default=None, help="support margin flag threshold [m] (default 0.05)"
     )
     p.add_argument("--fail-on-flag", action="store_true", help="exit 1 when any flag is raised")
+    p.add_argument(
+        "--replay-jobs", type=_positive_int, default=None, metavar="N",
+        help="processes one log's exudyn replay is split over (default: the cores, up to "
+             f"{MAX_DEFAULT_REPLAY_JOBS}, for single logs; 1 in a batch)",
+    )
 
 
-def _options(args):
+#: Most processes a single log's exudyn replay uses unless --replay-jobs says
+#: otherwise: each part costs a model build and 140 warm-up steps, so beyond a
+#: few parts a 10 s log gains little.
+MAX_DEFAULT_REPLAY_JOBS = 4
+
+
+def _options(args, default_replay_jobs: int = 1):
     from .pipeline import AnalysisOptions
 
-    kwargs = {"solver": args.solver, "overshoot_threshold_m": args.overshoot_threshold_m}
+    replay_jobs = args.replay_jobs if args.replay_jobs is not None else default_replay_jobs
+    kwargs = {"solver": args.solver, "overshoot_threshold_m": args.overshoot_threshold_m, "replay_jobs": replay_jobs}
     if args.cutoff_hz is not None:
         kwargs["cutoff_hz"] = args.cutoff_hz
     if args.margin_threshold_m is not None:
@@ -107,15 +120,21 @@ def _cmd_analyze(argv) -> int:
     )
     p.add_argument("logs", nargs="+", metavar="LOG", help="log CSV file(s)")
     _add_analysis_options(p)
+    p.add_argument(
+        "--chunk-samples", type=_positive_int, default=None, metavar="N",
+        help="analyse in chunks of N samples in bounded memory (default: automatically for a "
+             "log longer than zmp_analysis.longlog.LONG_LOG_SAMPLES rows)",
+    )
     args = p.parse_args(argv)
 
+    from . import longlog
     from .events import find_events
     from .logs import read_log
     from .pipeline import analyze, physical_limits
     from .report import write_report
     from .robot import load_robot
 
-    options = _options(args)
+    options = _options(args, default_replay_jobs=max(1, min(os.cpu_count() or 1, MAX_DEFAULT_REPLAY_JOBS)))
     robot = load_robot(args.robot)
     # A log no motion of the robot can produce (roll beyond 90°, wheel rates past
     # the drive's limit, a time column in the wrong unit, a gap too long to
@@ -134,10 +153,16 @@ def _cmd_analyze(argv) -> int:
                     last[0] = step
 
         try:
-            log = read_log(path, limits=limits)
-            analysis = analyze(log, robot=robot, options=options, progress=progress)
-            events = find_events(analysis)
-            report_dir = write_report(analysis, events, args.out)
+            if args.chunk_samples is not None or longlog.is_long_log(path):
+                analysis, events, report_dir = longlog.write_long_report(
+                    path, args.out, robot=robot, options=options, chunk_samples=args.chunk_samples,
+                    progress=progress,
+                )
+            else:
+                log = read_log(path, limits=limits)
+                analysis = analyze(log, robot=robot, options=options, progress=progress)
+                events = find_events(analysis)
+                report_dir = write_report(analysis, events, args.out)
         except (ZmpError, ValueError, OSError) as exc:
             print(f"zmp-analyze: {one_line(exc)}", file=sys.stderr)
             status = EXIT_USAGE
@@ -150,6 +175,8 @@ def _cmd_analyze(argv) -> int:
             f"{analysis.name}: {len(ts)} samples, zmp_y {ts['zmp_y_m'].min():+.4f}..{ts['zmp_y_m'].max():+.4f} m, "
             f"min margin {ts['margin_m'].min():.4f} m, {len(events.flags)} flag(s) -> {report_dir}"
         )
+        if isinstance(analysis, longlog.LongAnalysis):
+            print(f"  analysed in {analysis.chunks} chunk(s) of {analysis.chunk_samples} samples")
         for flag in events.flags:
             print(f"  {flag.kind} at {flag.time_s:.3f} s: {flag.message}")
         if args.fail_on_flag and events.flags and status == EXIT_OK:

@@ -546,6 +546,11 @@ class ReplayModel:
                 raise state["error"] from None
             reason = " ".join(str(exc).split()) or type(exc).__name__
             raise SolverError(f"exudyn replay failed {self._where(state['step'] * dt)}: {reason}") from exc
+        finally:
+            # The closure holds mbs and mbs holds the closure: a reference cycle
+            # through exudyn that Python's collector cannot see, which kept every
+            # model (~0.6 kB per sample) alive. Dropping the function breaks it.
+            mbs.SetPreStepUserFunction(0)
         wall = time.perf_counter() - start
         if state["error"] is not None:
             raise state["error"]
