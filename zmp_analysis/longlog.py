@@ -60,7 +60,7 @@ Solve per chunk
 ---------------
 Newton–Euler is pointwise in time: it solves the kept samples only. The
 exudyn replay is a time integration: a chunk replays from
-``a - REPLAY_WARMUP_STEPS`` (inside the overlap, where the kinematics are
+``a - replay.MID_LOG_WARMUP_STEPS`` (inside the overlap, where the kinematics are
 already exact), through the replay's own start-up (its pre-roll on a cubic
 Taylor extension of the drive, see :mod:`zmp_analysis.replay`), and the
 warm-up rows are dropped. The first chunk starts at the log's start exactly as
@@ -118,7 +118,6 @@ __all__ = [
     "LONG_LOG_SAMPLES",
     "EDGE_DECAY",
     "SPLINE_EDGE_SAMPLES",
-    "REPLAY_WARMUP_STEPS",
     "READ_BLOCK_BYTES",
     "LIGHT_COLUMNS",
     "INTEGRATED_FIELDS",
@@ -157,12 +156,6 @@ EDGE_DECAY = 1e-17
 #: influence decays by 2 - sqrt(3) per knot, below EDGE_DECAY after 30 knots.
 SPLINE_EDGE_SAMPLES = 64
 
-#: Steps an exudyn chunk replays before its first kept sample. The replay's own
-#: pre-roll already leaves 0.5**40 of the start-up transient; what remains is the
-#: Newton-tolerance noise of any replay: starts 0, 100 and 1000 steps before a
-#: sample in the turn-out gave 2.1e-6, 7.7e-7 and 5.7e-7 m of ZMP against the
-#: unchunked replay. 100 steps cost 0.15 % of a chunk.
-REPLAY_WARMUP_STEPS = 100
 
 #: Bytes of the file read per block.
 READ_BLOCK_BYTES = 8 * 2**20
@@ -1025,14 +1018,15 @@ def iter_trajectories(source, robot: Robot, cutoff_hz: float | None = kinematics
                     trajectory=traj.slice(anchor - lead, stop - lo), log=segment_log)
 
 
-def _solve(traj, robot: Robot, options: pipeline.AnalysisOptions, progress) -> pd.DataFrame:
-    """The contact forces of one chunk, by the solver of :func:`pipeline.analyze`.
+def _warmup_steps(options: pipeline.AnalysisOptions) -> int:
+    """Steps a chunk replays before its first kept sample: exudyn's
+    :data:`~zmp_analysis.replay.MID_LOG_WARMUP_STEPS`; none for Newton–Euler,
+    which is pointwise in time (exudyn is imported only when it is the solver)."""
+    if options.solver != "exudyn":
+        return 0
+    from .replay import MID_LOG_WARMUP_STEPS
 
-    exudyn with ``options.replay_jobs > 1``: the chunk is split over processes
-    as ``analyze`` does (:func:`replay.replay_parallel`). A replayed model is
-    released when the replay returns, so the chunks do not accumulate models.
-    """
-    return pipeline._solve(traj, robot, options.solver, progress=progress, replay_jobs=options.replay_jobs)
+    return MID_LOG_WARMUP_STEPS
 
 
 def iter_timeseries(source, robot: Robot, options: pipeline.AnalysisOptions | None = None,
@@ -1059,7 +1053,7 @@ def iter_timeseries(source, robot: Robot, options: pipeline.AnalysisOptions | No
     """
     source = open_log(source)
     options = options or pipeline.AnalysisOptions()
-    warmup = REPLAY_WARMUP_STEPS if options.solver == "exudyn" else 0
+    warmup = _warmup_steps(options)
     timing = timing if timing is not None else {}
     timing.setdefault("solve_seconds", 0.0)
     timing["chunks"] = 0
@@ -1076,7 +1070,8 @@ def iter_timeseries(source, robot: Robot, options: pipeline.AnalysisOptions | No
                 progress((done + fraction * kept) / n_total)
 
         begin = time.perf_counter()
-        forces = _solve(chunk.trajectory, robot, options, chunk_progress)
+        forces = pipeline._solve(chunk.trajectory, robot, options.solver, progress=chunk_progress,
+                                 replay_jobs=options.replay_jobs)
         timing["solve_seconds"] += time.perf_counter() - begin
         traj = chunk.trajectory
         if chunk.warmup:
@@ -1255,9 +1250,7 @@ class _ReportView:
 def _resolve(log, robot, options, solver, aliases, min_samples, progress):
     if not isinstance(robot, Robot):
         robot = load_robot(robot)
-    options = options or pipeline.AnalysisOptions()
-    if solver is not None and solver != options.solver:
-        options = pipeline.AnalysisOptions(**{**asdict(options), "solver": solver})
+    options = pipeline.resolve_options(options, solver)
     scan = None if progress is None else (lambda f: progress(_SCAN_SHARE * f))
     source = open_log(log, aliases=aliases, min_samples=min_samples, progress=scan,
                       limits=pipeline.physical_limits(options))
@@ -1334,7 +1327,7 @@ def analyze_long(
         columns=columns,
         chunk_samples=int(chunk_samples),
         overlap_samples=overlap_samples(grid.dt_s, options.cutoff_hz),
-        warmup_steps=REPLAY_WARMUP_STEPS if options.solver == "exudyn" else 0,
+        warmup_steps=_warmup_steps(options),
         chunks=int(timing.get("chunks", 0)),
         solve_seconds=float(timing.get("solve_seconds", 0.0)),
         wall_seconds=time.perf_counter() - begin,

@@ -145,6 +145,14 @@ def _log_column_on_grid(log: LogData, column: str, grid: np.ndarray) -> np.ndarr
     return np.interp(grid, log.samples["time_s"].to_numpy(), log.samples[column].to_numpy())
 
 
+def resolve_options(options: AnalysisOptions | None, solver: str | None = None) -> AnalysisOptions:
+    """``options`` (default ``AnalysisOptions()``) with ``solver``, if given, in place of its own."""
+    options = options or AnalysisOptions()
+    if solver is not None and solver != options.solver:
+        options = AnalysisOptions(**{**asdict(options), "solver": solver})
+    return options
+
+
 def physical_limits(options: AnalysisOptions) -> PhysicalLimits:
     """Bounds a log must respect to be analysed with ``options``.
 
@@ -186,9 +194,7 @@ def analyze(
     -------
     Analysis
     """
-    options = options or AnalysisOptions()
-    if solver is not None and solver != options.solver:
-        options = AnalysisOptions(**{**asdict(options), "solver": solver})
+    options = resolve_options(options, solver)
     if not isinstance(log, LogData):
         log = read_log(log, limits=physical_limits(options))
     if not isinstance(robot, Robot):

@@ -144,12 +144,14 @@ from exudyn.itemInterface import (
     SensorObject,
 )
 
+from . import _jets as jets
+from . import kinematics
 from .errors import ModelError, SolverError
 from .robot import BODIES, GRAVITY_M_S2
 
 __all__ = [
     "RESULT_COLUMNS",
-    "PARALLEL_WARMUP_STEPS",
+    "MID_LOG_WARMUP_STEPS",
     "MIN_SAMPLES_PER_PART",
     "ReplaySettings",
     "ReplayModel",
@@ -158,11 +160,14 @@ __all__ = [
     "replay_parallel",
 ]
 
-#: Steps a part of a parallel replay integrates through the logged motion
-#: before its first kept sample (after the model's own pre-roll). The pre-roll
-#: leaves 0.5**40 of the start-up transient; 100 more steps make the part's
-#: state independent of where it started to the Newton tolerance.
-PARALLEL_WARMUP_STEPS = 100
+#: Steps a replay that starts inside a log (a part of :func:`replay_parallel`, a
+#: chunk of :mod:`zmp_analysis.longlog`) integrates through the logged motion
+#: before its first kept sample, after the model's own pre-roll. The pre-roll
+#: leaves 0.5**40 of the start-up transient; what remains is the Newton-tolerance
+#: noise of any replay: starts 0, 100 and 1000 steps before a sample in the
+#: turn-out gave 2.1e-6, 7.7e-7 and 5.7e-7 m of ZMP against one replay of the
+#: whole log. 100 steps cost 0.15 % of a 65,536-sample chunk.
+MID_LOG_WARMUP_STEPS = 100
 
 #: Shortest part worth a process of its own [samples]: below it the model
 #: build, the pre-roll and the warm-up outweigh the gain.
@@ -807,14 +812,16 @@ def build_model(
     # the front contacts, x along the heading; the body is Rx(θ) in F.
     stroke0 = {side: float(drive[f"stroke_{side}"][0]) for side in ("left", "right")}
     stroke_rate0 = {side: float(start[f"stroke_{side}_m_s"]) for side in ("left", "right")}
-    q = (stroke0["left"] - stroke0["right"]) / b
-    theta0 = math.atan(q)
-    theta_rate0 = (stroke_rate0["left"] - stroke_rate0["right"]) / b / (1.0 + q * q)
+    # Roll from the strokes, and the speeds of the rolling constraints, by the
+    # trajectory's own formulas (values and first derivatives of jets).
+    roll = jets.atan(
+        jets.Jet((stroke0["left"] - stroke0["right"]) / b, (stroke_rate0["left"] - stroke_rate0["right"]) / b)
+    )
+    theta0, theta_rate0 = float(roll.v), float(roll.d)
     spin0 = {"left": drive["wheel_left"][0], "right": drive["wheel_right"][0]}
     phi0 = {"left": start["wheel_left_rad"], "right": start["wheel_right_rad"]}
-    v0 = r * 0.5 * (spin0["left"] + spin0["right"])
-    yaw_rate0 = r * math.cos(theta0) * (spin0["right"] - spin0["left"]) / b
-    v_lat0 = -0.5 * b * math.sin(theta0) / math.cos(theta0) ** 2 * theta_rate0
+    v, yaw_rate, v_lat = kinematics.drive_rates(roll, jets.Jet(spin0["left"]), jets.Jet(spin0["right"]), r, b)
+    v0, yaw_rate0, v_lat0 = float(v.v), float(yaw_rate.v), float(v_lat.v)
     rz = _rot_z(float(traj.yaw_rad[0]))
     rx = _rot_x(theta0)
     origin0 = np.array([float(traj.x_m[0]), float(traj.y_m[0]), 0.0])
@@ -896,7 +903,7 @@ def build_model(
         bodies[name] = obj
         ref_points[name] = ref
 
-    def local(body, point_body, stroke=0.0):
+    def local(body, point_body):
         """Body-local coordinates of a nominal-stance point (legs and wheels start displaced)."""
         return list(np.asarray(point_body, float) - ref_points[body])
 
@@ -923,12 +930,7 @@ def build_model(
                 name=f"screw_{side}",
                 markerNumbers=[
                     rigid_marker("upper", point, x_to_z),
-                    mbs.AddMarker(
-                        MarkerBodyRigid(
-                            bodyNumber=bodies[leg],
-                            localHT=exu.HT(rotation=x_to_z, translation=local(leg, point)),
-                        )
-                    ),
+                    rigid_marker(leg, point, x_to_z),
                 ],
             )
         )
@@ -1099,7 +1101,7 @@ def replay_parallel(traj, robot, jobs: int, settings: ReplaySettings | None = No
     """:func:`replay` with the trajectory cut into ``jobs`` parts replayed side by side.
 
     Part k keeps samples ``[a_k, a_{k+1})`` and is replayed from
-    ``a_k − PARALLEL_WARMUP_STEPS`` (after its own pre-roll), the warm-up rows
+    ``a_k − MID_LOG_WARMUP_STEPS`` (after its own pre-roll), the warm-up rows
     dropped; the first part starts at the first sample like :func:`replay`. The
     kinematics are the whole trajectory's, so the parts join seamlessly: they
     differ from one replay by the Newton tolerance (see the tests). Each part runs
@@ -1130,7 +1132,7 @@ def replay_parallel(traj, robot, jobs: int, settings: ReplaySettings | None = No
         return replay(traj, robot, settings, progress=progress)
     settings = settings or ReplaySettings()
     bounds = np.linspace(0, n, jobs + 1).round().astype(int)
-    parts = [(max(0, int(a) - PARALLEL_WARMUP_STEPS), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    parts = [(max(0, int(a) - MID_LOG_WARMUP_STEPS), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
     ctx = mp.get_context("fork")
     shared = ctx.Array("d", jobs, lock=False)
     _PARALLEL.update(traj=traj, robot=robot, settings=settings, parts=parts, progress=shared)
