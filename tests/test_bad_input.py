@@ -474,19 +474,24 @@ def test_gap_limit_is_half_the_period_of_the_default_cutoff():
 
 
 def test_cli_gap_limit_follows_the_cutoff(tmp_path, capsys):
-    # A 0.15 s gap is too long to interpolate across under the default 5 Hz cutoff
-    # (limit 0.1 s) but not under a 2 Hz cutoff (limit 0.25 s): fails if the CLI does
-    # not derive the limit from the cutoff it is given.
+    # A 0.15 s gap is too long to interpolate across under a 5 Hz cutoff (limit
+    # 0.1 s) but not under a 2 Hz cutoff (limit 0.25 s): fails if the CLI does
+    # not derive the limit from the cutoff it is given. The automatic choice
+    # accepts it and stays below 0.5 / gap.
     frame = _log_frame(n=600, step_s=0.005)
     frame.loc[300:, "time_s"] += 0.15
     path = tmp_path / "gap_150ms.csv"
     write_log(LogData.from_frame(frame), path)
-    code = main([str(path), "--solver", "newton-euler", "--out", str(tmp_path / "a")])
+    code = main([str(path), "--solver", "newton-euler", "--out", str(tmp_path / "a"), "--cutoff-hz", "5"])
     err = capsys.readouterr().err
     assert code == 2 and "time gap of 0.155 s" in err
     code = main([str(path), "--solver", "newton-euler", "--out", str(tmp_path / "b"),
                  "--cutoff-hz", "2"])
     assert code == 0, capsys.readouterr().err
+    code = main([str(path), "--solver", "newton-euler", "--out", str(tmp_path / "c")])
+    assert code == 0, capsys.readouterr().err
+    summ = json.loads((tmp_path / "c" / "gap_150ms" / "summary.json").read_text())
+    assert summ["cutoff_hz"] <= 0.5 / 0.155
 
 
 def test_limits_are_off_for_a_plain_read():

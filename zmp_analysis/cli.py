@@ -55,6 +55,11 @@ _nonnegative_float = _checked_number(float, "a number", lambda v: v >= 0, "must 
 _positive_int = _checked_number(int, "an integer", lambda v: v >= 1, "must be >= 1")
 
 
+def _cutoff(text: str):
+    """``--cutoff-hz``: ``auto`` or a positive number [Hz]."""
+    return "auto" if text.strip().lower() == "auto" else _positive_float(text)
+
+
 def _add_robot_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=None, help="robot description TOML (default: the bundled PR1)")
 
@@ -70,7 +75,16 @@ def _add_analysis_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="reports", type=Path, help="output directory (default: reports)")
     _add_robot_option(p)
     p.add_argument("--solver", default="exudyn", choices=("exudyn", "newton-euler"), help="contact-force solver")
-    p.add_argument("--cutoff-hz", type=_positive_float, default=None, help="low-pass cutoff before differentiation [Hz]")
+    p.add_argument(
+        "--cutoff-hz", type=_cutoff, default=None, metavar="F|auto",
+        help="low-pass cutoff before differentiation [Hz], or auto (default): chosen per log by Winter's "
+             "residual analysis of the roll",
+    )
+    p.add_argument(
+        "--filtered-threshold-m", type=_nonnegative_float, default=None, metavar="X",
+        help="flag filtered_content when the roll content the filter removed would move the ZMP by more "
+             "than X [m] (default 0.005)",
+    )
     p.add_argument(
         "--overshoot-threshold-m", type=_nonnegative_float, default=0.01, help="ZMP overshoot flag threshold [m] (default 0.01)"
     )
@@ -100,6 +114,8 @@ def _options(args, default_replay_jobs: int = 1):
         kwargs["cutoff_hz"] = args.cutoff_hz
     if args.margin_threshold_m is not None:
         kwargs["margin_threshold_m"] = args.margin_threshold_m
+    if args.filtered_threshold_m is not None:
+        kwargs["filtered_threshold_m"] = args.filtered_threshold_m
     return AnalysisOptions(**kwargs)
 
 
@@ -175,6 +191,10 @@ def _cmd_analyze(argv) -> int:
             f"{analysis.name}: {len(ts)} samples, zmp_y {ts['zmp_y_m'].min():+.4f}..{ts['zmp_y_m'].max():+.4f} m, "
             f"min margin {ts['margin_m'].min():.4f} m, {len(events.flags)} flag(s) -> {report_dir}"
         )
+        check = getattr(analysis, "filter_check", None)
+        if check is not None:
+            print(f"  low-pass cutoff: {'none' if check.cutoff_hz is None else f'{check.cutoff_hz:g} Hz'} "
+                  f"({check.method})")
         if isinstance(analysis, longlog.LongAnalysis):
             print(f"  analysed in {analysis.chunks} chunk(s) of {analysis.chunk_samples} samples")
         for flag in events.flags:

@@ -28,6 +28,10 @@ Flags (:class:`Flag`) are raised for
 * ``margin`` — an episode with the support margin below ``margin_threshold_m``
   (or undefined: no net normal force);
 * ``lift_off`` — an episode with a negative normal force at some wheel;
+* ``filtered_content`` — the roll content the low-pass filter removed would
+  move the ZMP by more than ``filtered_threshold_m``
+  (:mod:`zmp_analysis.cutoff`); the message names the dominant removed
+  frequency and the cutoff that would keep it;
 * ``roll_residual`` — an episode in which the roll the model takes from the
   logged ball-screw strokes and the logged roll angle differ by more than
   ``roll_residual_threshold_rad`` (the log contradicts itself).
@@ -57,6 +61,7 @@ __all__ = [
     "DEFAULT_MERGE_GAP_S",
     "DEFAULT_STRAIGHT_TOL_M_S2",
     "DEFAULT_ROLL_RESIDUAL_THRESHOLD_RAD",
+    "DEFAULT_FILTERED_THRESHOLD_M",
     "StepInfo",
     "SteadyWindow",
     "Transient",
@@ -68,7 +73,12 @@ __all__ = [
 ]
 
 #: Kinds of :class:`Flag`.
-FLAG_KINDS = ("overshoot", "steady_band", "margin", "lift_off", "roll_residual")
+FLAG_KINDS = ("overshoot", "steady_band", "margin", "lift_off", "filtered_content", "roll_residual")
+
+#: ZMP movement of the roll content the low-pass filter removed that raises a
+#: ``filtered_content`` flag [m]: half the paper's steady band of ±0.01 m, so
+#: what the report cannot show is smaller than what it judges.
+DEFAULT_FILTERED_THRESHOLD_M = 0.005
 
 #: Difference between the roll given by the logged strokes and the logged roll
 #: angle that raises a ``roll_residual`` flag [rad]. 0.01 rad tilts the COM by
@@ -304,14 +314,15 @@ class Flag:
 
     Attributes
     ----------
-    kind : {"overshoot", "steady_band", "margin", "lift_off", "roll_residual"}
+    kind : {"overshoot", "steady_band", "margin", "lift_off", "filtered_content", "roll_residual"}
     time_s : float
         Representative time [s]: the ZMP peak, the smallest margin, the most
         negative normal force.
     value : float
         ``overshoot``: overshoot beyond the band [m]; ``margin``: smallest
         margin [m] (NaN if the ZMP is undefined); ``lift_off``: most negative
-        normal force [N]; ``roll_residual``: largest roll difference [rad].
+        normal force [N]; ``filtered_content``: ZMP movement of the removed
+        content [m]; ``roll_residual``: largest roll difference [rad].
     message : str
         One line for a person.
     start_s, end_s : float
@@ -541,6 +552,7 @@ def find_events(
     min_roll_step_rad: float = 1e-3,
     steady_band_m: float = DEFAULT_STEADY_BAND_M,
     roll_residual_threshold_rad: float = DEFAULT_ROLL_RESIDUAL_THRESHOLD_RAD,
+    filtered_threshold_m: float | None = None,
 ) -> Events:
     """Steady windows, transients and flags of an analysed log.
 
@@ -583,6 +595,11 @@ def find_events(
     roll_residual_threshold_rad : float, default 0.01
         |roll_residual_rad| beyond this raises a ``roll_residual`` flag [rad]
         (only if the timeseries has that column).
+    filtered_threshold_m : float, optional
+        ZMP movement of the removed roll content that raises a
+        ``filtered_content`` flag [m] (only for an analysis with a
+        ``filter_check``). Default ``analysis.options.filtered_threshold_m``,
+        else 0.005 m.
 
     Returns
     -------
@@ -594,6 +611,8 @@ def find_events(
         overshoot_threshold_m = getattr(opts, "overshoot_threshold_m", DEFAULT_OVERSHOOT_THRESHOLD_M)
     if margin_threshold_m is None:
         margin_threshold_m = getattr(opts, "margin_threshold_m", DEFAULT_MARGIN_THRESHOLD_M)
+    if filtered_threshold_m is None:
+        filtered_threshold_m = getattr(opts, "filtered_threshold_m", DEFAULT_FILTERED_THRESHOLD_M)
     for name, value in (
         ("overshoot_threshold_m", overshoot_threshold_m),
         ("demand_rate_tol_m_s3", demand_rate_tol_m_s3),
@@ -604,6 +623,7 @@ def find_events(
         ("merge_gap_s", merge_gap_s),
         ("steady_band_m", steady_band_m),
         ("roll_residual_threshold_rad", roll_residual_threshold_rad),
+        ("filtered_threshold_m", filtered_threshold_m),
     ):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"find_events: {name} must be finite and >= 0, got {value!r}")
@@ -621,6 +641,7 @@ def find_events(
         "min_roll_step_rad": float(min_roll_step_rad),
         "steady_band_m": float(steady_band_m),
         "roll_residual_threshold_rad": float(roll_residual_threshold_rad),
+        "filtered_threshold_m": float(filtered_threshold_m),
     }
 
     t = _column(ts, "time_s").astype(float)
@@ -833,8 +854,27 @@ def find_events(
                     f"±{math.degrees(roll_residual_threshold_rad):.2f} deg from {t[i]:.3f} to {t[j - 1]:.3f} s)",
                 )
             )
+    check = getattr(analysis, "filter_check", None)
+    if check is not None and check.removed_zmp_m > filtered_threshold_m and check.dominant_hz is not None:
+        flags.append(_filtered_content_flag(analysis, check, filtered_threshold_m))
     flags.sort(key=lambda f: (f.time_s, FLAG_KINDS.index(f.kind) if f.kind in FLAG_KINDS else 99))
     return Events(steady_windows=steady, transients=transients, flags=flags, parameters=parameters)
+
+
+def _filtered_content_flag(analysis, check, threshold_m: float) -> Flag:
+    """The ``filtered_content`` flag of an analysis whose filter removed too much."""
+    from .cutoff import localize
+
+    start, peak, end, _ = localize(check, threshold_m)
+    keep = (f"a cutoff of at least {check.keep_cutoff_hz:g} Hz keeps it (--cutoff-hz {math.ceil(check.keep_cutoff_hz):d})"
+            if check.keep_cutoff_hz is not None else "no cutoff below the grid's Nyquist frequency keeps it")
+    message = (
+        f"the {check.cutoff_hz:g} Hz low-pass removed roll content at {check.dominant_hz:.2f} Hz that moves the "
+        f"ZMP by about ±{check.removed_zmp_m * 1e3:.1f} mm (threshold {threshold_m * 1e3:.1f} mm), strongest at "
+        f"t={peak:.3f} s; {keep}. The ZMP, forces and margin of this report do not contain it."
+    )
+    return Flag(kind="filtered_content", time_s=peak, value=float(check.removed_zmp_m), message=message,
+                start_s=start, end_s=end, unit="m")
 
 
 def summary(analysis, events: Events) -> dict:
@@ -882,6 +922,8 @@ def summary(analysis, events: Events) -> dict:
     options = analysis.options_dict() if hasattr(analysis, "options_dict") else asdict(analysis.options)
     path = getattr(log, "path", None)
     ev = events.to_dict()
+    check = getattr(analysis, "filter_check", None)
+    check_dict = check.to_dict() if check is not None else {}
     overshoots = [tr.overshoot_m for tr in events.transients if math.isfinite(tr.overshoot_m)]
     steady_abs = [w.zmp_y_max_abs_m for w in events.steady_windows if math.isfinite(w.zmp_y_max_abs_m)]
     out = {
@@ -905,6 +947,10 @@ def summary(analysis, events: Events) -> dict:
         "flags": ev["flags"],
         "flag_counts": events.flag_counts(),
         "event_parameters": ev["parameters"],
+        "cutoff_hz": check_dict.get("cutoff_hz"),
+        "cutoff_method": check_dict.get("method"),
+        "cutoff_reason": check_dict.get("reason"),
+        "filtered_content": check_dict or None,
         "options": options,
         "metadata": {str(k): str(v) for k, v in dict(getattr(log, "metadata", {}) or {}).items()},
     }

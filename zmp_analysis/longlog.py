@@ -106,6 +106,7 @@ import numpy as np
 import pandas as pd
 from scipy import signal
 
+from . import cutoff
 from . import events as events_mod
 from . import kinematics, logs, pipeline, report
 from ._files import _new_temp, clean_stale
@@ -1200,6 +1201,9 @@ class LongAnalysis:
         Wall time spent in the solver [s].
     wall_seconds : float
         Wall time of the whole analysis (reading, kinematics, solve, output) [s].
+    filter_check : FilterCheck or None
+        The cutoff used and what it removed, from the whole log's spectrum
+        (:func:`zmp_analysis.cutoff.assess`).
     """
 
     log: object
@@ -1214,6 +1218,7 @@ class LongAnalysis:
     chunks: int
     solve_seconds: float = 0.0
     wall_seconds: float = 0.0
+    filter_check: cutoff.FilterCheck | None = None
 
     @property
     def name(self) -> str:
@@ -1242,12 +1247,40 @@ class _ReportView:
     timeseries: pd.DataFrame
     options: pipeline.AnalysisOptions
     robot: Robot
+    filter_check: cutoff.FilterCheck | None = None
 
     def options_dict(self) -> dict:
         return asdict(self.options)
 
 
+_SPECTRUM_COLUMNS = ("time_s", "roll_rad", "actuator_left_m", "actuator_right_m", "tau_Nm")
+
+
+@dataclass
+class _SpectrumLog:
+    """The columns :func:`zmp_analysis.cutoff.assess` reads, gathered from a source's blocks."""
+
+    samples: pd.DataFrame
+
+
+def filter_check(source, robot: Robot, options: pipeline.AnalysisOptions) -> cutoff.FilterCheck:
+    """The cutoff of a streamed log and what it removes, from the whole log.
+
+    Reads the source once more for the five columns the spectrum needs (40
+    bytes per sample), so the automatic cutoff of a chunked analysis is the
+    one the whole log gives, as in :func:`~zmp_analysis.pipeline.analyze`.
+    """
+    parts: dict[str, list[np.ndarray]] = {}
+    for block in source.blocks():
+        for name in _SPECTRUM_COLUMNS:
+            if name in block.columns:
+                parts.setdefault(name, []).append(block[name].to_numpy(dtype=np.float64))
+    frame = pd.DataFrame({name: np.concatenate(chunks) for name, chunks in parts.items()}, copy=False)
+    return cutoff.assess(_SpectrumLog(frame), robot, options.cutoff_hz, grid_rate_hz=options.rate_hz)
+
+
 def _resolve(log, robot, options, solver, aliases, min_samples, progress):
+    """Source, robot and options of a chunked analysis."""
     if not isinstance(robot, Robot):
         robot = load_robot(robot)
     options = pipeline.resolve_options(options, solver)
@@ -1296,6 +1329,8 @@ def analyze_long(
     """
     begin = time.perf_counter()
     source, robot, options = _resolve(log, robot, options, solver, aliases, min_samples, progress)
+    check = filter_check(source, robot, options)
+    resolved = replace(options, cutoff_hz=check.cutoff_hz)
     chunk_samples = DEFAULT_CHUNK_SAMPLES if chunk_samples is None else chunk_samples
     solve_progress = None if progress is None else (lambda f: progress(_SCAN_SHARE + (1 - _SCAN_SHARE) * f))
     grid = _Grid.of(source, options.rate_hz, source.label) if source.n_samples >= 4 else None
@@ -1303,7 +1338,7 @@ def analyze_long(
     light: dict[str, np.ndarray] = {}
     plots = None
     columns: tuple[str, ...] = ()
-    for ts in iter_timeseries(source, robot, options, chunk_samples, progress=solve_progress, timing=timing):
+    for ts in iter_timeseries(source, robot, resolved, chunk_samples, progress=solve_progress, timing=timing):
         if plots is None:
             columns = tuple(ts.columns)
             plots = _MinMaxFrame(grid.n)
@@ -1326,11 +1361,12 @@ def analyze_long(
         plot_timeseries=plots.frame(),
         columns=columns,
         chunk_samples=int(chunk_samples),
-        overlap_samples=overlap_samples(grid.dt_s, options.cutoff_hz),
-        warmup_steps=_warmup_steps(options),
+        overlap_samples=overlap_samples(grid.dt_s, check.cutoff_hz),
+        warmup_steps=_warmup_steps(resolved),
         chunks=int(timing.get("chunks", 0)),
         solve_seconds=float(timing.get("solve_seconds", 0.0)),
         wall_seconds=time.perf_counter() - begin,
+        filter_check=check,
     )
 
 
@@ -1384,7 +1420,7 @@ def write_long_report(
             found = events_mod.find_events(analysis)
             summ = events_mod.summary(analysis, found)
             view = _ReportView(log=source, name=analysis.name, timeseries=analysis.plot_timeseries,
-                               options=options, robot=robot)
+                               options=options, robot=robot, filter_check=analysis.filter_check)
             html = report.write_report(view, found, out_dir, name=stem, summ=summ, timeseries_file=tmp)
     except BaseException:
         try:

@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -16,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import events, kinematics, newton_euler, zmp
+from . import cutoff, events, kinematics, newton_euler, zmp
 from .logs import MAX_TIME_STEP_S, LogData, PhysicalLimits, read_log
 from .robot import Robot, load_robot
 
@@ -35,9 +36,11 @@ class AnalysisOptions:
     solver : {"exudyn", "newton-euler"}
         Contact-force solver: the exudyn multibody replay (constraint forces),
         or the vectorised Newton–Euler path (momentum rates; fast).
-    cutoff_hz : float or None
+    cutoff_hz : float, "auto" or None
         Zero-phase low-pass cutoff applied to the log before differentiation
-        [Hz] (``None``: no filter).
+        [Hz]; ``"auto"`` (default) chooses it per log by Winter's residual
+        analysis of the roll (:func:`zmp_analysis.cutoff.assess`); ``None``:
+        no filter.
     rate_hz : float or None
         Uniform replay rate [Hz]; default the log's median rate.
     overshoot_threshold_m : float
@@ -45,6 +48,9 @@ class AnalysisOptions:
         ``overshoot`` flag [m]. Default 0.01 m, the paper's steady band.
     margin_threshold_m : float
         Support margin below which a ``margin`` flag is raised [m].
+    filtered_threshold_m : float
+        ZMP movement of the roll content the filter removed that raises a
+        ``filtered_content`` flag [m]. Default 0.005 m, half the steady band.
     replay_jobs : int
         Processes the exudyn replay of one log is split over
         (:func:`~zmp_analysis.replay.replay_parallel`); 1 replays in this
@@ -53,15 +59,26 @@ class AnalysisOptions:
     """
 
     solver: str = "exudyn"
-    cutoff_hz: float | None = kinematics.DEFAULT_CUTOFF_HZ
+    cutoff_hz: float | str | None = cutoff.AUTO
     rate_hz: float | None = None
     overshoot_threshold_m: float = events.DEFAULT_OVERSHOOT_THRESHOLD_M
     margin_threshold_m: float = events.DEFAULT_MARGIN_THRESHOLD_M
+    filtered_threshold_m: float = cutoff.DEFAULT_FILTERED_THRESHOLD_M
     replay_jobs: int = 1
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
             raise ValueError(f"solver: unknown solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
+        if isinstance(self.cutoff_hz, str):
+            if self.cutoff_hz != cutoff.AUTO:
+                raise ValueError(f"cutoff_hz: expected a number, None or {cutoff.AUTO!r}, got {self.cutoff_hz!r}")
+        elif self.cutoff_hz is not None and (
+            isinstance(self.cutoff_hz, bool) or not isinstance(self.cutoff_hz, (int, float))
+            or not math.isfinite(self.cutoff_hz) or self.cutoff_hz <= 0
+        ):
+            raise ValueError(f"cutoff_hz: must be a positive number, None or {cutoff.AUTO!r}, got {self.cutoff_hz!r}")
+        if not (isinstance(self.filtered_threshold_m, (int, float)) and self.filtered_threshold_m >= 0):
+            raise ValueError(f"filtered_threshold_m: must be >= 0, got {self.filtered_threshold_m!r}")
         if self.overshoot_threshold_m < 0:
             raise ValueError(f"overshoot_threshold_m: must be >= 0, got {self.overshoot_threshold_m!r}")
         if isinstance(self.replay_jobs, bool) or int(self.replay_jobs) != self.replay_jobs or self.replay_jobs < 1:
@@ -102,6 +119,10 @@ class Analysis:
         common part ``actuator_common_m`` [m], which the model leaves out.
     solve_seconds : float
         Wall time of the contact-force solve [s].
+    filter_check : FilterCheck or None
+        The cutoff used (``filter_check.cutoff_hz``), how it was chosen, the
+        roll and τ spectra and what the filter removed
+        (:class:`zmp_analysis.cutoff.FilterCheck`).
     """
 
     log: LogData
@@ -110,6 +131,12 @@ class Analysis:
     trajectory: kinematics.Trajectory
     timeseries: pd.DataFrame
     solve_seconds: float = field(default=0.0)
+    filter_check: cutoff.FilterCheck | None = None
+
+    @property
+    def cutoff_hz(self) -> float | None:
+        """The low-pass cutoff used [Hz] (None: unfiltered)."""
+        return self.trajectory.cutoff_hz
 
     @property
     def name(self) -> str:
@@ -160,9 +187,17 @@ def physical_limits(options: AnalysisOptions) -> PhysicalLimits:
     :class:`~zmp_analysis.logs.PhysicalLimits`; the longest gap between two
     stamps is half the period of the low-pass cutoff, the most that linear
     interpolation across a gap can stand in for (without a filter, the
-    default :data:`~zmp_analysis.logs.MAX_TIME_STEP_S`).
+    default :data:`~zmp_analysis.logs.MAX_TIME_STEP_S`). With ``"auto"`` the
+    limit is that of the lowest cutoff the choice can make
+    (:data:`~zmp_analysis.cutoff.AUTO_MIN_HZ`); the choice itself then stays
+    below ``0.5 / largest gap``.
     """
-    max_step_s = MAX_TIME_STEP_S if options.cutoff_hz is None else 0.5 / options.cutoff_hz
+    if options.cutoff_hz is None:
+        max_step_s = MAX_TIME_STEP_S
+    elif options.cutoff_hz == cutoff.AUTO:
+        max_step_s = cutoff.max_gap_for(cutoff.AUTO_MIN_HZ)
+    else:
+        max_step_s = cutoff.max_gap_for(options.cutoff_hz)
     return PhysicalLimits(max_time_step_s=max_step_s)
 
 
@@ -200,12 +235,14 @@ def analyze(
     if not isinstance(robot, Robot):
         robot = load_robot(robot)
 
-    traj = kinematics.prescribe(log, robot, cutoff_hz=options.cutoff_hz, rate_hz=options.rate_hz)
+    check = cutoff.assess(log, robot, options.cutoff_hz, grid_rate_hz=options.rate_hz)
+    traj = kinematics.prescribe(log, robot, cutoff_hz=check.cutoff_hz, rate_hz=options.rate_hz)
     start = time.perf_counter()
     forces = _solve(traj, robot, options.solver, progress=progress, replay_jobs=options.replay_jobs)
     solve_seconds = time.perf_counter() - start
     ts = _timeseries(forces, traj, log, robot)
-    return Analysis(log=log, robot=robot, options=options, trajectory=traj, timeseries=ts, solve_seconds=solve_seconds)
+    return Analysis(log=log, robot=robot, options=options, trajectory=traj, timeseries=ts,
+                    solve_seconds=solve_seconds, filter_check=check)
 
 
 def _timeseries(forces: pd.DataFrame, traj, log: LogData, robot: Robot) -> pd.DataFrame:

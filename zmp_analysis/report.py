@@ -46,11 +46,13 @@ __all__ = ["MAX_PLOT_POINTS", "REPORT_FILES", "report_name", "write_report"]
 MAX_PLOT_POINTS = 4000
 
 #: Files of a complete report directory.
-REPORT_FILES = ("report.html", "summary.json", "timeseries.csv", "zmp.png", "forces.png", "roll.png", "support.png")
+REPORT_FILES = ("report.html", "summary.json", "timeseries.csv", "zmp.png", "forces.png", "roll.png", "support.png",
+                "spectrum.png")
 
 _DPI = 100
 _COLORS = {"left": "tab:blue", "right": "tab:red", "rear": "tab:green"}
-_FLAG_COLORS = {"overshoot": "#c0392b", "steady_band": "#d35400", "margin": "#8e44ad", "lift_off": "#111111"}
+_FLAG_COLORS = {"overshoot": "#c0392b", "steady_band": "#d35400", "margin": "#8e44ad", "lift_off": "#111111",
+                "filtered_content": "#b7950b"}
 
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:1.5em auto;
@@ -64,7 +66,7 @@ th,td{border:1px solid #ddd;padding:.25em .55em;text-align:left;vertical-align:t
 th{background:#f4f4f4}td.num{text-align:right;font-variant-numeric:tabular-nums}
 tr.flagged td{background:#fff1ef}
 .kind-overshoot{color:#c0392b;font-weight:600}.kind-steady_band{color:#d35400;font-weight:600}.kind-margin{color:#8e44ad;font-weight:600}
-.kind-lift_off{color:#111;font-weight:600}
+.kind-lift_off{color:#111;font-weight:600}.kind-filtered_content{color:#b7950b;font-weight:600}
 figure{margin:1em 0}figure img{max-width:100%;height:auto;border:1px solid #eee}
 figcaption{color:#555;font-size:.9em}
 code{font-size:.95em}
@@ -275,6 +277,50 @@ def _fig_roll(ts, events: Events) -> bytes:
     return _png(fig)
 
 
+def _fig_spectrum(check, threshold_m: float) -> bytes:
+    """Roll (and τ) amplitude spectra with the cutoff, and the ZMP effect per frequency."""
+    fig = _new_figure(figsize=(10.0, 6.0), dpi=_DPI, layout="constrained")
+    ax, axz = fig.subplots(2, 1, sharex=True)
+    spec = check.spectrum
+    f = spec.frequency_hz[1:]
+    sl = slice(1, None)
+    amp = spec.roll_amplitude_rad[sl]
+    floor = np.sqrt(2.0 * spec.roll_noise_psd_rad2_hz * spec.enbw_hz)
+    ax.loglog(f, np.maximum(amp, 1e-300), color="k", lw=0.9, label=f"roll ({spec.source}) amplitude")
+    if floor > 0:
+        ax.axhline(floor, color="0.5", ls=":", lw=1.0, label="noise floor")
+    ax.set_ylabel("roll amplitude [rad]")
+    ax.set_title("What the low-pass filter keeps and removes")
+    zmp = amp * check.zmp_per_rad_m[sl]
+    kept = zmp * check.gain[sl]
+    removed = np.where(check.significant[sl], zmp * (1.0 - check.gain[sl]), np.nan)
+    axz.loglog(f, np.maximum(zmp, 1e-300) * 1e3, color="0.6", lw=0.8, label="roll content, unfiltered")
+    axz.loglog(f, np.maximum(kept, 1e-300) * 1e3, color="tab:blue", lw=1.0, label="kept by the filter")
+    axz.loglog(f, removed * 1e3, color="#b7950b", lw=1.4, label="removed, above the noise floor")
+    if spec.tau_amplitude_Nm is not None and math.isfinite(check.weight_N):
+        # The floor carries the posture moment: y_zmp ≈ τ/(Mg) (shown, not flagged: see zmp_analysis.cutoff).
+        axz.loglog(f, np.maximum(spec.tau_amplitude_Nm[sl] / check.weight_N, 1e-300) * 1e3, color="tab:orange",
+                   lw=0.8, ls="--", label="logged τ / Mg")
+    axz.axhline(threshold_m * 1e3, color="#b7950b", ls="--", lw=0.8, label=f"flag threshold {threshold_m * 1e3:g} mm")
+    for a in (ax, axz):
+        a.grid(True, which="both", alpha=0.25)
+        if check.cutoff_hz is not None:
+            a.axvline(check.cutoff_hz, color="tab:red", lw=1.2)
+    if check.cutoff_hz is not None:
+        ax.text(check.cutoff_hz, 0.98, f" cutoff {check.cutoff_hz:g} Hz ({check.method})", color="tab:red",
+                transform=ax.get_xaxis_transform(), va="top", fontsize=8)
+    if check.dominant_hz is not None and check.removed_zmp_m > 0:
+        axz.axvline(check.dominant_hz, color="#b7950b", lw=0.8, ls=":")
+    axz.set_ylabel("ZMP y per frequency [mm]")
+    axz.set_xlabel("frequency [Hz]")
+    top = np.nanmax(np.maximum(zmp, 1e-12)) * 1e3
+    axz.set_ylim(max(top * 1e-8, 1e-6), top * 3)
+    ax.set_ylim(bottom=max(np.nanmax(amp) * 1e-12, 1e-300))
+    ax.legend(loc="lower left", fontsize=8)
+    axz.legend(loc="lower left", fontsize=8)
+    return _png(fig)
+
+
 def _contact_polygon(analysis) -> np.ndarray:
     return np.median(contact_points(analysis.timeseries), axis=0)
 
@@ -362,6 +408,7 @@ def _html(analysis, events: Events, summ: dict, figures: dict[str, bytes]) -> st
          f" (flag below {params['margin_threshold_m'] * 1e3:g} mm)"],
         ["smallest normal force", ", ".join(f"{_esc(k)} {_num(v, 1, '{:.1f}')} N" for k, v in summ["fz_min_N"].items())],
         ["samples with lift-off", str(summ["lift_off_samples"])],
+        *_filter_rows(summ),
         *_actuator_rows(summ.get("actuators") or {}),
         ["steady windows / transients", f"{len(events.steady_windows)} / {len(events.transients)}"],
     ]
@@ -445,6 +492,15 @@ def _html(analysis, events: Events, summ: dict, figures: dict[str, bytes]) -> st
                     "(positive pushing the body up)."),
         '<h2 id="support">Support polygon</h2>',
         fig("support", "Top view of the triangle of contact points with the ZMP path and the flagged instants."),
+        *([
+            '<h2 id="filter">Low-pass filter: what it kept and removed</h2>',
+            f"<p>{_esc(summ.get('cutoff_reason') or '')}.</p>",
+            fig("spectrum", "Above: amplitude spectrum of the roll that drives the model, with its noise floor and "
+                            "the cutoff. Below: how far each frequency's roll content moves the lateral ZMP "
+                            "(A·(J(2πf)² + hMg)/(Mg)), unfiltered, kept by the filter and removed where it stands "
+                            "above the noise floor, and the logged τ over Mg where the log has τ; a removed "
+                            "content above the dashed threshold raises a filtered_content flag."),
+        ] if "spectrum" in figures else []),
         '<h2 id="events">Events</h2>',
         "<h3>Transients</h3>",
         tr_html,
@@ -460,6 +516,23 @@ def _html(analysis, events: Events, summ: dict, figures: dict[str, bytes]) -> st
 
 
 # --- writing --------------------------------------------------------------
+
+
+def _filter_rows(summ: dict) -> list[list[str]]:
+    """Summary-table rows of the low-pass filter (none without a filter check)."""
+    fc = summ.get("filtered_content")
+    if not fc:
+        return []
+    cutoff = "none" if fc.get("cutoff_hz") is None else f"{fc['cutoff_hz']:g} Hz"
+    removed = f"{_num(fc.get('removed_zmp_m'), 1e3, '{:.2f}')} mm"
+    if fc.get("dominant_hz") is not None and (fc.get("removed_zmp_m") or 0) > 0:
+        removed += f", mostly at {fc['dominant_hz']:.2f} Hz"
+        if fc.get("keep_cutoff_hz") is not None:
+            removed += f" (kept by a cutoff of {fc['keep_cutoff_hz']:g} Hz)"
+    return [
+        ["low-pass cutoff", f"{_esc(cutoff)} ({_esc(fc.get('method'))})"],
+        ["ZMP movement the filter removed", _esc(removed)],
+    ]
 
 
 def _actuator_rows(act: dict) -> list[list[str]]:
@@ -494,6 +567,9 @@ def _fill(directory: Path, analysis, events: Events, summ: dict, timeseries_file
         "roll": _fig_roll(ts, events),
         "support": _fig_support(analysis, events, threshold),
     }
+    check = getattr(analysis, "filter_check", None)
+    if check is not None:
+        figures["spectrum"] = _fig_spectrum(check, float(events.parameters.get("filtered_threshold_m", 0.005)))
     for key, data in figures.items():
         write_synced(directory / f"{key}.png", data)
     if timeseries_file is not None:
