@@ -1,12 +1,13 @@
 """Closed-loop time simulation of the roll posture control -> simulated logs.
 
 The simulation integrates the nonlinear roll equation (paper Eq. 2) with the
-signs of DESIGN §3, extended by the actuator friction and a lateral push::
+package's sign convention (:data:`SIGN_CONVENTION`), extended by the actuator
+friction and a lateral push::
 
     J θ̈ = τ + h M g sin θ + h M v ω cos θ − h F cos θ + τ_f
 
 - ``τ`` [N m]: the posture actuator's roll moment (controller output plus the
-  optional friction compensation).
+  optional friction compensation τ_c of Eq. 10).
 - ``v`` [m/s], ``ω`` [rad/s]: forward speed and yaw rate (ω > 0 left turn);
   the steady-turn lean is θ* = −atan(vω/g).
 - ``F`` [N]: a lateral force toward +y on the upper body at the COM. The COM is
@@ -31,33 +32,47 @@ Controllers
     (:class:`~zmp_analysis.control.ConventionalParameters`, default Kp = hMg +
     J ωn², Kd = 2ζωnJ with ωn = 2π·2 Hz, ζ = 0.7; θ_ref = ∫θ̇_ref dt).
 
-Dither (paper Eq. 9): ``θ̇_ref = A sin(2π f t)`` with A = 0.01 rad/s and
-f = 5 Hz by default: a roll-angle dither of A/(2πf) ≈ 0.018° amplitude whose
-inertial moment J·A·2πf ≈ 4 N m is four times the friction Fc = 1 N m of the
-``friction`` scenario, so the actuator never comes to rest (A = 0.005 rad/s was
-not enough: the body still stuck and oscillated at ±0.2°).
+Dither (paper Eq. 9), on the roll-rate reference::
 
-Friction compensation (paper Eq. 10): ``τ_c = F̂c sgn(θ̇_ref)`` added to the
-controller output, with F̂c = Fc (friction assumed known) and the sign of the
-DEMANDED roll rate (``friction_comp_signal="reference"``, the default): the
-dither supplies a reference whose sign says where the actuator is about to
-move, so the compensation leads the motion instead of relying on the measured
-rate, which is 0 while the actuator sticks — this is why dither and
-compensation are used together. The sign is held over each internal step
-(sampled at the step midpoint), as a digital controller would; without dither
-θ̇_ref = 0 and this compensation is zero. ``friction_comp_signal="measured"``
-uses ``τ_c = F̂c sgn θ̇`` instead (zero while stuck), the classic model-based
-compensation.
+    θ̇_ref = θ̇_dith = A sin(2π f t),      A = 0.075 rad/s, f = 10 Hz (defaults)
+
+Friction compensation (paper Eq. 10), on the MEASURED roll rate θ̇ and added to
+the output of C(s) (``τ = C(s)(θ̇_ref − θ̇) + τ_c``)::
+
+    τ_c = F̂c                 θ̇ > B
+    τ_c = (F̂c/B) θ̇           |θ̇| ≤ B          F̂c = 18 N m, B = 0.005 rad/s (defaults)
+    τ_c = −F̂c                θ̇ < −B
+
+τ_c is a continuous function of the state θ̇, so it is evaluated inside every
+RK4 stage like the gravity moment; while the body sticks θ̇ = 0 and τ_c = 0,
+and the stick/slip test uses the net moment with τ_c included. Its two kinks
+at |θ̇| = B are located inside a step by bisection like the stick/slip events
+(otherwise a kink crossed 40 times a second under the dither costs the
+integrator its order). Only this law is kept: it is the one the paper printed
+and ran (Fig. 13), so the simulated compensation and its log header mean
+exactly Eq. 10; an earlier variant on the sign of θ̇_ref is not the paper's
+and was removed.
+
+The paper's values need each other (measured with the defaults, 15–20 s of a
+20 s run): the dither alone leaves a ±0.06 rad oscillation that still sticks
+at its extremes; Eq. 10 alone holds the roll within 0.005 rad but sticks about
+half of the time, with a mean τ of −3.5 N m; together the roll stays within
+±0.0021 rad, the body never sticks and the mean τ is 0.016 N m (Fig. 13). The
+dither itself is far from small in τ: the closed loop amplifies the 10 Hz
+rate reference (|T(j2π·10)| = 1.7 with the default compensator), so τ swings
+by about ±126 N m at 10 Hz while its mean is zero.
 
 Integration: classic fixed-step RK4, scalar ``math`` on the three states
 (θ, θ̇, compensator state x), at ``step_s`` (default 0.5 ms; the log period is
 split into an integer number of equal steps). Against a 0.125 ms reference
-the default step is off by at most 1e-14 rad (turning), 3e-12 rad (push) and
-2e-10 rad (friction with stick–slip events) in roll; halving a step cuts the
-error about 16-fold (fourth order). Stick/slip
-transitions are located inside a step by bisection to 1e-13 s. A roll beyond
-``fall_limit_rad`` (30°) raises :class:`~zmp_analysis.errors.SimulationError`
-(the robot falls); it is never written out as a valid log.
+the default step is off in roll by at most 1e-14 rad (turning), 4e-12 rad
+(push), 5e-9 rad (friction, 20 s, stick–slip events) and 9e-9 rad (friction
+with the paper's dither and Eq. 10, 20 s); halving a step cuts the error
+about 16-fold (fourth order; 8- to 28-fold with the dither and Eq. 10). Stick/slip transitions and the Eq. 10 kinks
+are located inside a step by bisection to 1e-13 s; ``SimulationResult.events``
+counts both. A roll beyond ``fall_limit_rad`` (30°) raises
+:class:`~zmp_analysis.errors.SimulationError` (the robot falls); it is never
+written out as a valid log.
 
 Scenarios
 ---------
@@ -66,9 +81,21 @@ Scenarios
     up 3–4 s to 0.6 rad/s (vω = 0.6 m/s², θ* = −3.50°), steady turn 4–8 s,
     ramped down 8–9 s, straight, slowing to rest 10–11.5 s. Quintic
     (smoothstep) ramps are C2, so every derivative the replay needs exists.
-``friction`` (10 s)
-    Standing with Fc = 1 N m (stick band asin(Fc/(hMg)) = 0.28°) and an
-    initial roll of 0.5° (the documented initial disturbance; at rest).
+``friction`` (20 s)
+    Standing with the actuator friction Fc = 14.6 N m
+    (:data:`FRICTION_COULOMB_NM`) and an initial roll of 0.1 rad at rest. Fc
+    is calibrated (:func:`calibrate_coulomb_Nm`) so that without dither and
+    compensation the default controller's limit cycle swings by ±0.075 rad,
+    the mean of the paper's +0.07 … −0.08 rad (Fig. 12; the model is symmetric,
+    so it cannot give the paper's 0.005 rad asymmetry): brentq on the half
+    peak-to-peak roll over 10–20 s gave 14.603 N m, rounded to 0.1 N m. The
+    body comes to rest where hMg sin θ and the almost vanished control moment
+    balance the friction (θ ≈ asin(Fc/(hMg)) = 0.072 rad; the cycle reaches
+    0.075 rad), sticks for about 33 ms and slips back; the cycle period is
+    2.63 s. The initial roll must exceed the stick band to start the cycle
+    (inside it the body stays at rest); 0.1 rad does, and the cycle it
+    reaches does not depend on it. 20 s shows the steady cycle over 10–20 s
+    and, with dither and compensation, the settled state (within 3 s).
 ``push`` (8 s)
     Standing; a lateral force of 20 N toward +y on the upper body at the COM
     from 2 s to 5 s, each edge a 20 ms quintic ramp (θ → atan(F/(Mg)) = 2.81°).
@@ -97,8 +124,12 @@ __all__ = [
     "CONTROLLERS",
     "SENSOR_NOISE_STD",
     "SIGN_CONVENTION",
+    "FIG12_HALF_AMPLITUDE_RAD",
+    "FRICTION_COULOMB_NM",
     "SimulationOptions",
     "SimulationResult",
+    "limit_cycle_rad",
+    "calibrate_coulomb_Nm",
     "scenario_inputs",
     "simulate_core",
     "simulate",
@@ -110,9 +141,15 @@ __all__ = [
 SCENARIOS = ("turning", "friction", "push")
 CONTROLLERS = ("proposed", "conventional")
 
-_SCENARIO_DURATION_S = {"turning": 12.0, "friction": 10.0, "push": 8.0}
-_SCENARIO_COULOMB_NM = {"turning": 0.0, "friction": 1.0, "push": 0.0}
-_SCENARIO_INITIAL_ROLL_RAD = {"turning": 0.0, "friction": math.radians(0.5), "push": 0.0}
+FIG12_HALF_AMPLITUDE_RAD = 0.075
+"""Half peak-to-peak roll of the paper's Fig. 12 limit cycle [rad] (it swings between +0.07 and −0.08 rad)."""
+
+FRICTION_COULOMB_NM = 14.6
+"""Default Coulomb friction of the ``friction`` scenario [N m]: :func:`calibrate_coulomb_Nm` to 0.1 N m."""
+
+_SCENARIO_DURATION_S = {"turning": 12.0, "friction": 20.0, "push": 8.0}
+_SCENARIO_COULOMB_NM = {"turning": 0.0, "friction": FRICTION_COULOMB_NM, "push": 0.0}
+_SCENARIO_INITIAL_ROLL_RAD = {"turning": 0.0, "friction": 0.1, "push": 0.0}
 
 SENSOR_NOISE_STD = {
     "roll_rad": 1e-4,
@@ -152,23 +189,23 @@ class SimulationOptions:
         PD gains of the conventional controller [N m/rad], [N m s/rad]
         (default: :meth:`ConventionalParameters.design`).
     coulomb_Nm : float, optional
-        Actuator Coulomb friction Fc as a roll moment [N m] (friction: 1.0, else 0).
+        Actuator Coulomb friction Fc as a roll moment [N m] (friction:
+        :data:`FRICTION_COULOMB_NM` = 14.6, else 0).
     dither : bool
-        Add the sinusoidal roll-rate reference (paper Eq. 9).
+        Add the dither ``A sin(2π f t)`` to the roll-rate reference (paper Eq. 9).
     dither_amplitude_rad_s : float
-        Dither amplitude A [rad/s].
+        Dither amplitude A [rad/s] (paper: 0.075).
     dither_frequency_hz : float
-        Dither frequency f [Hz].
+        Dither frequency f [Hz] (paper: 10).
     friction_comp : bool
-        Add the friction compensation τ_c = F̂c sgn(θ̇_ref) (paper Eq. 10).
-    friction_comp_Nm : float, optional
-        F̂c [N m] (default: ``coulomb_Nm``).
-    friction_comp_signal : {"reference", "measured"}
-        Sign source of the compensation: the demanded roll rate θ̇_ref (paper
-        Eq. 10 with the dither, default) or the measured roll rate θ̇ (classic
-        model-based compensation; zero while stuck).
+        Add the friction compensation τ_c of paper Eq. 10 on the measured roll
+        rate to the compensator output.
+    friction_comp_Nm : float
+        F̂c, the saturation level of τ_c [N m] (paper: 18).
+    friction_comp_band_rad_s : float
+        B, the roll-rate band of the linear part of τ_c [rad/s] (paper: 0.005).
     duration_s : float, optional
-        Simulated time [s] (turning 12, friction 10, push 8).
+        Simulated time [s] (turning 12, friction 20, push 8).
     rate_hz : float
         Log sample rate [Hz].
     step_s : float
@@ -180,7 +217,8 @@ class SimulationOptions:
     seed : int
         Seed of the noise generator (:func:`numpy.random.default_rng`).
     initial_roll_rad : float, optional
-        Initial roll θ0 [rad] at rest (friction: 0.5°, else 0).
+        Initial roll θ0 [rad] at rest (friction: 0.1, outside the stick band so
+        the cycle starts; else 0).
     fall_limit_rad : float
         |θ| beyond which the robot has fallen [rad].
     push_force_N, push_start_s, push_end_s, push_ramp_s : float
@@ -198,11 +236,11 @@ class SimulationOptions:
     kd_Nm_s_rad: float | None = None
     coulomb_Nm: float | None = None
     dither: bool = False
-    dither_amplitude_rad_s: float = 0.01
-    dither_frequency_hz: float = 5.0
+    dither_amplitude_rad_s: float = 0.075
+    dither_frequency_hz: float = 10.0
     friction_comp: bool = False
-    friction_comp_Nm: float | None = None
-    friction_comp_signal: str = "reference"
+    friction_comp_Nm: float = 18.0
+    friction_comp_band_rad_s: float = 0.005
     duration_s: float | None = None
     rate_hz: float = 1000.0
     step_s: float = 5e-4
@@ -233,7 +271,7 @@ class SimulationResult:
     roll_rate_rad_s : θ̇ [rad/s]
     compensator_state : x of the compensator realisation [rad] (0 for conventional)
     tau_Nm : actuator roll moment τ (controller + compensation) [N m]
-    tau_comp_Nm : friction-compensation part of τ [N m]
+    tau_comp_Nm : friction-compensation part τ_c of τ (Eq. 10) [N m]
     tau_friction_Nm : actuator friction moment τ_f [N m]
     stuck : (n,) bool, the actuator is sticking
     v_m_s : forward speed [m/s]
@@ -241,7 +279,7 @@ class SimulationResult:
     force_lateral_N : lateral force F toward +y at the COM [N]
     roll_rate_ref_rad_s : θ̇_ref [rad/s]
     step_s : internal integration step actually used [s]
-    events : number of stick/slip transitions located
+    events : number of stick/slip transitions and Eq. 10 kinks located
     controller_info : dict of str to str
         Controller parameters with units (for the log header).
     """
@@ -364,12 +402,8 @@ def _resolved(scenario: str, options: SimulationOptions) -> SimulationOptions:
             f"simulation option push_end_s ({options.push_end_s}) must not be before push_start_s "
             f"({options.push_start_s})"
         )
-    if options.friction_comp_signal not in ("reference", "measured"):
-        raise ValueError(
-            f"unknown friction_comp_signal {options.friction_comp_signal!r}; expected 'reference' or 'measured'"
-        )
-    if options.friction_comp_Nm is not None:
-        _check_number("friction_comp_Nm", options.friction_comp_Nm, nonnegative=True)
+    _check_number("friction_comp_Nm", options.friction_comp_Nm, nonnegative=True)
+    _check_number("friction_comp_band_rad_s", options.friction_comp_band_rad_s, positive=True)
     if isinstance(options.seed, bool) or not isinstance(options.seed, (int, np.integer)) or options.seed < 0:
         raise ValueError(f"simulation option seed must be a non-negative integer, got {options.seed!r}")
     if abs(roll0) >= options.fall_limit_rad:
@@ -393,43 +427,69 @@ def _resolved(scenario: str, options: SimulationOptions) -> SimulationOptions:
 class _Model:
     """Coefficients of the closed loop (scalars) and the RK4 steps (pure ``math``)."""
 
-    def __init__(self, plant, gains, coulomb_Nm, measured_comp_Nm=0.0):
+    def __init__(self, plant, gains, coulomb_Nm, comp_Nm=0.0, comp_band_rad_s=1.0):
         self.J = plant.roll_inertia_kgm2
         self.hmg = plant.gravity_moment_Nm
         self.ac, self.bc, self.cc, self.dc, self.kp, self.kd = gains
         self.fc = coulomb_Nm
-        self.comp_measured = measured_comp_Nm
+        self.comp_on = comp_Nm > 0.0
+        self.comp_max = comp_Nm
+        self.comp_slope = comp_Nm / comp_band_rad_s
+        self.comp_band = comp_band_rad_s
+
+    def comp(self, om: float) -> float:
+        """Friction compensation of Eq. 10 at the roll rate ``om`` [N m] (0 when switched off)."""
+        if not self.comp_on:
+            return 0.0
+        cm = self.comp_max
+        return min(cm, max(-cm, self.comp_slope * om))
+
+    def comp_region(self, om: float) -> int:
+        """Branch of Eq. 10 at ``om``: +1 above the band, −1 below it, 0 inside (or compensation off)."""
+        if not self.comp_on:
+            return 0
+        band = self.comp_band
+        return (om > band) - (om < -band)
 
     def slip_moment(self, sgn: float) -> float:
-        """Friction plus measured-rate compensation while slipping in direction ``sgn`` [N m]."""
-        return (self.comp_measured - self.fc) * sgn
+        """Friction moment while slipping in direction ``sgn`` [N m]."""
+        return -self.fc * sgn
 
-    def net_moment(self, th, om, x, q, r, tr, tc):
-        """Roll moment without friction [N m]: τ + hMg sinθ + q cosθ (q = h(Mvω − F))."""
-        tau = self.cc * x + self.dc * (r - om) + self.kp * (tr - th) + self.kd * (r - om) + tc
+    def net_moment(self, th, om, x, q, r, tr):
+        """Roll moment without friction [N m]: τ + τ_c(θ̇) + hMg sinθ + q cosθ (q = h(Mvω − F))."""
+        tau = self.cc * x + self.dc * (r - om) + self.kp * (tr - th) + self.kd * (r - om) + self.comp(om)
         return tau + self.hmg * math.sin(th) + q * math.cos(th)
 
-    def slip_step(self, th, om, x, h, q0, r0, tr0, q1, r1, tr1, q2, r2, tr2, tc, ff):
-        """One RK4 step while slipping with friction moment ``ff`` [N m] (constant over the step)."""
+    def slip_step(self, th, om, x, h, q0, r0, tr0, q1, r1, tr1, q2, r2, tr2, ff):
+        """One RK4 step while slipping with friction moment ``ff`` [N m] (constant over the step).
+
+        The compensation τ_c(θ̇) of Eq. 10 is evaluated at every stage: it is a
+        continuous function of the state, so RK4 integrates it like any other term.
+        """
         J, hmg, ac, bc, cc, de, kp = self.J, self.hmg, self.ac, self.bc, self.cc, self.dc + self.kd, self.kp
         sin, cos = math.sin, math.cos
+        comp_on, cm, ck = self.comp_on, self.comp_max, self.comp_slope
         e = r0 - om
+        tc = min(cm, max(-cm, ck * om)) if comp_on else 0.0
         k1t = om
         k1o = (cc * x + de * e + kp * (tr0 - th) + tc + hmg * sin(th) + q0 * cos(th) + ff) / J
         k1x = ac * x + bc * e
         hh = 0.5 * h
         th2, om2, x2 = th + hh * k1t, om + hh * k1o, x + hh * k1x
         e = r1 - om2
+        tc = min(cm, max(-cm, ck * om2)) if comp_on else 0.0
         k2t = om2
         k2o = (cc * x2 + de * e + kp * (tr1 - th2) + tc + hmg * sin(th2) + q1 * cos(th2) + ff) / J
         k2x = ac * x2 + bc * e
         th3, om3, x3 = th + hh * k2t, om + hh * k2o, x + hh * k2x
         e = r1 - om3
+        tc = min(cm, max(-cm, ck * om3)) if comp_on else 0.0
         k3t = om3
         k3o = (cc * x3 + de * e + kp * (tr1 - th3) + tc + hmg * sin(th3) + q1 * cos(th3) + ff) / J
         k3x = ac * x3 + bc * e
         th4, om4, x4 = th + h * k3t, om + h * k3o, x + h * k3x
         e = r2 - om4
+        tc = min(cm, max(-cm, ck * om4)) if comp_on else 0.0
         k4t = om4
         k4o = (cc * x4 + de * e + kp * (tr2 - th4) + tc + hmg * sin(th4) + q2 * cos(th4) + ff) / J
         k4x = ac * x4 + bc * e
@@ -464,7 +524,7 @@ def _bisect(g, h: float, tol_s: float = 1e-13) -> float:
     return hi
 
 
-def _integrate(model: _Model, inputs, t_grid_fn, n_steps: int, n_sub: int, h: float, y0, tc_steps, fall_limit):
+def _integrate(model: _Model, inputs, t_grid_fn, n_steps: int, n_sub: int, h: float, y0, fall_limit):
     """Fixed-step RK4 over ``n_steps`` steps with the stick–slip state machine.
 
     Returns arrays on the log grid (every ``n_sub`` steps): θ, θ̇, x, stuck, friction sign.
@@ -472,7 +532,7 @@ def _integrate(model: _Model, inputs, t_grid_fn, n_steps: int, n_sub: int, h: fl
     Q, R, TR = inputs  # lists on the half-step grid, length 2 n_steps + 1
     th, om, x = y0
     fc = model.fc
-    friction = fc > 0.0
+    friction = fc > 0.0 or model.comp_on  # the event path also locates the kinks of Eq. 10
     n_log = n_steps // n_sub + 1
     out_th = np.empty(n_log)
     out_om = np.empty(n_log)
@@ -485,7 +545,7 @@ def _integrate(model: _Model, inputs, t_grid_fn, n_steps: int, n_sub: int, h: fl
         if om != 0.0:
             sgn = math.copysign(1.0, om)
         else:
-            m0 = model.net_moment(th, om, x, Q[0], R[0], TR[0], tc_steps[0])
+            m0 = model.net_moment(th, om, x, Q[0], R[0], TR[0])
             if abs(m0) <= fc:
                 stuck = True
             else:
@@ -493,33 +553,31 @@ def _integrate(model: _Model, inputs, t_grid_fn, n_steps: int, n_sub: int, h: fl
     out_th[0], out_om[0], out_x[0], out_stuck[0], out_sign[0] = th, om, x, stuck, sgn
     events = 0
     slip_step, stick_step, net_moment = model.slip_step, model.stick_step, model.net_moment
+    comp_on, comp_region = model.comp_on, model.comp_region
     k_log = 1
     for i in range(n_steps):
         j = 2 * i
-        tc = tc_steps[i]
         if not friction:
             th, om, x = slip_step(
-                th, om, x, h, Q[j], R[j], TR[j], Q[j + 1], R[j + 1], TR[j + 1], Q[j + 2], R[j + 2], TR[j + 2], tc, 0.0
+                th, om, x, h, Q[j], R[j], TR[j], Q[j + 1], R[j + 1], TR[j + 1], Q[j + 2], R[j + 2], TR[j + 2], 0.0
             )
         else:
             fast = False
             if not stuck:
                 trial = slip_step(
                     th, om, x, h, Q[j], R[j], TR[j], Q[j + 1], R[j + 1], TR[j + 1], Q[j + 2], R[j + 2], TR[j + 2],
-                    tc, model.slip_moment(sgn),
+                    model.slip_moment(sgn),
                 )
-                if sgn * trial[1] > 0.0:
+                if sgn * trial[1] > 0.0 and (not comp_on or comp_region(trial[1]) == comp_region(om)):
                     th, om, x = trial
                     fast = True
-            elif abs(net_moment(th, 0.0, x, Q[j], R[j], TR[j], tc)) <= fc:
+            elif abs(net_moment(th, 0.0, x, Q[j], R[j], TR[j])) <= fc:
                 x_new = stick_step(x, h, R[j], R[j + 1], R[j + 2])
-                if abs(net_moment(th, 0.0, x_new, Q[j + 2], R[j + 2], TR[j + 2], tc)) <= fc:
+                if abs(net_moment(th, 0.0, x_new, Q[j + 2], R[j + 2], TR[j + 2])) <= fc:
                     x = x_new
                     fast = True
             if not fast:
-                th, om, x, stuck, sgn, n_ev = _advance_events(
-                    model, t_grid_fn, i * h, h, (th, om, x), stuck, sgn, tc
-                )
+                th, om, x, stuck, sgn, n_ev = _advance_events(model, t_grid_fn, i * h, h, (th, om, x), stuck, sgn)
                 events += n_ev
         if not (abs(th) <= fall_limit):
             t_now = (i + 1) * h
@@ -537,9 +595,10 @@ def _integrate(model: _Model, inputs, t_grid_fn, n_steps: int, n_sub: int, h: fl
     return out_th, out_om, out_x, out_stuck, out_sign, events
 
 
-def _advance_events(model: _Model, t_grid_fn, t0: float, h: float, y, stuck: bool, sgn: float, tc: float):
+def _advance_events(model: _Model, t_grid_fn, t0: float, h: float, y, stuck: bool, sgn: float):
     """Advance one step of length h from t0 through any stick/slip transitions inside it."""
     fc = model.fc
+    band = model.comp_band
     th, om, x = y
     t_a, t_b = t0, t0 + h
     events = 0
@@ -553,7 +612,7 @@ def _advance_events(model: _Model, t_grid_fn, t0: float, h: float, y, stuck: boo
             raise SimulationError(f"stick-slip chattering: more than 200 transitions in one step at t = {t0:.6f} s")
         if stuck:
             q, r, tr = t_grid_fn(np.array([t_a]))
-            m = model.net_moment(th, 0.0, x, q[0], r[0], tr[0], tc)
+            m = model.net_moment(th, 0.0, x, q[0], r[0], tr[0])
             if abs(m) > fc:
                 stuck, sgn, om = False, math.copysign(1.0, m), 0.0
                 events += 1
@@ -562,7 +621,7 @@ def _advance_events(model: _Model, t_grid_fn, t0: float, h: float, y, stuck: boo
             def stick_to(dt):
                 q, r, tr = inp(t_a, dt)
                 xn = model.stick_step(x, dt, r[0], r[1], r[2])
-                return xn, model.net_moment(th, 0.0, xn, q[2], r[2], tr[2], tc)
+                return xn, model.net_moment(th, 0.0, xn, q[2], r[2], tr[2])
 
             x_end, m_end = stick_to(t_b - t_a)
             if abs(m_end) <= fc:
@@ -579,11 +638,26 @@ def _advance_events(model: _Model, t_grid_fn, t0: float, h: float, y, stuck: boo
         def slip_to(dt, sgn=sgn):
             q, r, tr = inp(t_a, dt)
             return model.slip_step(
-                th, om, x, dt, q[0], r[0], tr[0], q[1], r[1], tr[1], q[2], r[2], tr[2], tc, model.slip_moment(sgn)
+                th, om, x, dt, q[0], r[0], tr[0], q[1], r[1], tr[1], q[2], r[2], tr[2], model.slip_moment(sgn)
             )
 
         end = slip_to(t_b - t_a)
+        reg_a, reg_b = model.comp_region(om), model.comp_region(end[1])
+        if reg_a != 0 and reg_b != reg_a:
+            # Eq. 10 leaves its saturated branch (|θ̇| falls to B): locate the kink, step to it
+            dt = _bisect(lambda d, s=reg_a: s * slip_to(d)[1] - band, t_b - t_a)
+            th, om, x = slip_to(dt)
+            t_a += dt
+            events += 1
+            continue
         if sgn * end[1] > 0.0:
+            if reg_a == 0 and reg_b != 0:
+                # Eq. 10 enters its saturated branch (|θ̇| rises to B): locate the kink
+                dt = _bisect(lambda d, s=reg_b: band - s * slip_to(d)[1], t_b - t_a)
+                th, om, x = slip_to(dt)
+                t_a += dt
+                events += 1
+                continue
             th, om, x = end
             t_a = t_b
             continue
@@ -593,7 +667,7 @@ def _advance_events(model: _Model, t_grid_fn, t0: float, h: float, y, stuck: boo
         t_a += dt
         events += 1
         q, r, tr = t_grid_fn(np.array([t_a]))
-        m = model.net_moment(th, 0.0, x, q[0], r[0], tr[0], tc)
+        m = model.net_moment(th, 0.0, x, q[0], r[0], tr[0])
         if abs(m) <= fc:
             stuck, sgn = True, 0.0
         else:
@@ -640,10 +714,9 @@ def simulate_core(scenario: str, options: SimulationOptions | None = None, plant
         gains = (0.0, 0.0, 0.0, 0.0, kp, kd)
         info.update(ConventionalParameters(kp, kd).as_metadata())
     fc = opts.coulomb_Nm
-    comp_nm = fc if opts.friction_comp_Nm is None else opts.friction_comp_Nm
-    comp_on = opts.friction_comp and comp_nm > 0.0
-    measured_comp = comp_on and opts.friction_comp_signal == "measured"
-    model = _Model(plant, gains, fc, comp_nm if measured_comp else 0.0)
+    comp_nm = opts.friction_comp_Nm if opts.friction_comp else 0.0
+    band = opts.friction_comp_band_rad_s
+    model = _Model(plant, gains, fc, comp_nm, band)
 
     period = 1.0 / opts.rate_hz
     n_sub = max(1, math.ceil(period / opts.step_s * (1.0 - 1e-12)))
@@ -659,21 +732,14 @@ def simulate_core(scenario: str, options: SimulationOptions | None = None, plant
 
     t_half = np.arange(2 * n_steps + 1) * (0.5 * h)
     Q, R, TR = grid_inputs(t_half)
-    if comp_on and not measured_comp:
-        tc_steps = (comp_nm * np.sign(np.asarray(R[1::2]))).tolist()
-    else:
-        tc_steps = [0.0] * max(n_steps, 1)
     y0 = (opts.initial_roll_rad, 0.0, 0.0)
-    th, om, x, stuck, sgn, events = _integrate(
-        model, (Q, R, TR), grid_inputs, n_steps, n_sub, h, y0, tc_steps, opts.fall_limit_rad
-    )
+    th, om, x, stuck, sgn, events = _integrate(model, (Q, R, TR), grid_inputs, n_steps, n_sub, h, y0, opts.fall_limit_rad)
 
     time_s = np.arange(n_log_intervals + 1) * period
     v, w, force, ref, ref_angle = scenario_inputs(scenario, opts, time_s)
-    tc_log = np.asarray(tc_steps + [tc_steps[-1]])[:: n_sub][: len(time_s)] if n_steps else np.zeros(1)
     de = gains[3] + gains[5]
-    if measured_comp:
-        tc_log = np.where(stuck, 0.0, comp_nm * sgn)
+    # Eq. 10 on the logged state, the same expression as in the integrator (0 while stuck: θ̇ = 0)
+    tc_log = np.minimum(comp_nm, np.maximum(-comp_nm, (comp_nm / band) * om)) if model.comp_on else np.zeros_like(om)
     tau = gains[2] * x + de * (ref - om) + gains[4] * (ref_angle - th) + tc_log
     q = hM * v * w - plant.com_height_m * force
     m = tau + plant.gravity_moment_Nm * np.sin(th) + q * np.cos(th)
@@ -683,13 +749,14 @@ def simulate_core(scenario: str, options: SimulationOptions | None = None, plant
     if opts.dither:
         info["dither_amplitude_rad_s"] = repr(opts.dither_amplitude_rad_s)
         info["dither_frequency_hz"] = repr(opts.dither_frequency_hz)
+        info["dither_law"] = "roll_rate_ref = A sin(2 pi f t) (paper Eq. 9)"
     info["friction_comp"] = str(bool(opts.friction_comp)).lower()
     if opts.friction_comp:
-        info["friction_comp_Nm"] = repr(comp_nm)
+        info["friction_comp_Nm"] = repr(opts.friction_comp_Nm)
+        info["friction_comp_band_rad_s"] = repr(band)
         info["friction_comp_law"] = (
-            "tau_c = Fc_hat * sgn(roll_rate) (slip direction; 0 while stuck)"
-            if measured_comp
-            else "tau_c = Fc_hat * sgn(roll_rate_ref) held over each step (sampled at the step midpoint)"
+            "tau_c = Fc_hat for roll_rate > B, (Fc_hat/B) roll_rate for |roll_rate| <= B, -Fc_hat for "
+            "roll_rate < -B, on the measured roll rate, added to the compensator output (paper Eq. 10)"
         )
     return SimulationResult(
         scenario=scenario,
@@ -712,6 +779,80 @@ def simulate_core(scenario: str, options: SimulationOptions | None = None, plant
         events=events,
         controller_info=info,
     )
+
+
+# ---------------------------------------------------------------------------
+# calibration of the friction scenario against the paper's Fig. 12
+
+
+def limit_cycle_rad(
+    coulomb_Nm: float,
+    options: SimulationOptions | None = None,
+    plant: PlantParameters | None = None,
+    window_s: tuple[float, float] = (10.0, 20.0),
+) -> tuple[float, float]:
+    """Largest and smallest roll of the ``friction`` scenario inside a time window.
+
+    Parameters
+    ----------
+    coulomb_Nm : float
+        Actuator Coulomb friction Fc [N m].
+    options : SimulationOptions, optional
+        Everything else (default: the scenario's defaults, no dither, no
+        compensation); its ``duration_s`` is raised to the window's end.
+    plant : PlantParameters, optional
+    window_s : (float, float)
+        Start and end of the window [s].
+
+    Returns
+    -------
+    max_rad, min_rad : float
+        Extremes of θ [rad] over the window.
+    """
+    opts = options or SimulationOptions()
+    duration = max(window_s[1], opts.duration_s or 0.0)
+    res = simulate_core("friction", replace(opts, coulomb_Nm=float(coulomb_Nm), duration_s=duration), plant)
+    inside = (res.time_s >= window_s[0]) & (res.time_s <= window_s[1])
+    return float(res.roll_rad[inside].max()), float(res.roll_rad[inside].min())
+
+
+def calibrate_coulomb_Nm(
+    target_half_amplitude_rad: float = FIG12_HALF_AMPLITUDE_RAD,
+    options: SimulationOptions | None = None,
+    plant: PlantParameters | None = None,
+    bracket_Nm: tuple[float, float] = (5.0, 20.0),
+) -> float:
+    """Coulomb friction whose uncompensated limit cycle has a given half peak-to-peak roll.
+
+    Solves ``(max θ − min θ)/2 = target`` over 10–20 s of the ``friction``
+    scenario (:func:`limit_cycle_rad`) for Fc with :func:`scipy.optimize.brentq`.
+    The body stops where ``hMg sin θ`` and the small control moment balance the
+    friction, so the half amplitude grows monotonically with Fc (about
+    ``asin(Fc/(hMg))``) and the root in the bracket is unique.
+
+    Parameters
+    ----------
+    target_half_amplitude_rad : float
+        Half of the roll's peak-to-peak swing [rad] (default: the paper's Fig. 12).
+    options : SimulationOptions, optional
+        Controller and initial roll (default: the scenario's); dither and
+        compensation should be off.
+    plant : PlantParameters, optional
+    bracket_Nm : (float, float)
+        Interval of Fc searched [N m].
+
+    Returns
+    -------
+    float
+        Fc [N m] (to 1e-6 N m).
+    """
+    from scipy.optimize import brentq
+
+    def excess(fc: float) -> float:
+        hi, lo = limit_cycle_rad(fc, options, plant)
+        return 0.5 * (hi - lo) - target_half_amplitude_rad
+
+    return float(brentq(excess, *bracket_Nm, xtol=1e-6))
 
 
 # ---------------------------------------------------------------------------
@@ -800,7 +941,11 @@ def simulate(scenario: str, options: SimulationOptions | None = None, robot=None
         **res.controller_info,
         "duration_s": repr(opts.duration_s),
         "rate_hz": repr(float(opts.rate_hz)),
-        "integration": "fixed-step RK4, stick-slip transitions located by bisection",
+        "integration": (
+            "fixed-step RK4, stick-slip transitions and the kinks of Eq. 10 located by bisection"
+            if opts.friction_comp and opts.friction_comp_Nm > 0.0
+            else "fixed-step RK4, stick-slip transitions located by bisection"
+        ),
         "integration_step_s": repr(res.step_s),
         "initial_roll_rad": repr(opts.initial_roll_rad),
         "fall_limit_rad": repr(opts.fall_limit_rad),
@@ -865,8 +1010,10 @@ def run_cli(args) -> int:
     """``zmp-analyze simulate`` from parsed arguments.
 
     Uses ``scenario, out, robot, controller, preset, kc, w1_hz, w2_hz, coulomb,
-    dither, friction_comp, duration, rate, noise, seed`` (None = default). Prints
-    one line; raises ValueError/SimulationError for the caller to map to exit codes.
+    dither, dither_amplitude, dither_hz, friction_comp, friction_comp_nm,
+    friction_comp_band, initial_roll, duration, rate, noise, seed`` (None =
+    default). Prints one line; raises ValueError/SimulationError for the caller
+    to map to exit codes.
     """
     from .logs import write_log
     from .robot import load_robot
@@ -881,7 +1028,12 @@ def run_cli(args) -> int:
         ("w2_hz", "w2_hz"),
         ("coulomb", "coulomb_Nm"),
         ("dither", "dither"),
+        ("dither_amplitude", "dither_amplitude_rad_s"),
+        ("dither_hz", "dither_frequency_hz"),
         ("friction_comp", "friction_comp"),
+        ("friction_comp_nm", "friction_comp_Nm"),
+        ("friction_comp_band", "friction_comp_band_rad_s"),
+        ("initial_roll", "initial_roll_rad"),
         ("duration", "duration_s"),
         ("rate", "rate_hz"),
         ("seed", "seed"),
