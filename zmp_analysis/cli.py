@@ -240,10 +240,41 @@ def _cmd_simulate(argv) -> int:
     _add_robot_option(p)
     p.add_argument("--controller", default="proposed", choices=("proposed", "conventional"))
     _add_compensator_options(p)
-    p.add_argument("--coulomb", type=float, default=None, metavar="NM", help="actuator Coulomb friction [N m]")
-    p.add_argument("--dither", action=argparse.BooleanOptionalAction, default=None)
-    p.add_argument("--friction-comp", action=argparse.BooleanOptionalAction, default=None)
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="duration [s]")
+    p.add_argument(
+        "--coulomb", type=float, default=None, metavar="NM",
+        help="actuator Coulomb friction [N m] (friction scenario: 14.6, calibrated to paper Fig. 12; else 0)",
+    )
+    p.add_argument(
+        "--dither", action=argparse.BooleanOptionalAction, default=None,
+        help="add the dither A sin(2 pi f t) to the roll-rate reference (paper Eq. 9; default off)",
+    )
+    p.add_argument(
+        "--dither-amplitude-rad-s", dest="dither_amplitude", type=_nonnegative_float, default=None, metavar="A",
+        help="dither amplitude A [rad/s] (default 0.075, paper Eq. 9)",
+    )
+    p.add_argument(
+        "--dither-hz", dest="dither_hz", type=_positive_float, default=None, metavar="F",
+        help="dither frequency f [Hz] (default 10, paper Eq. 9)",
+    )
+    p.add_argument(
+        "--friction-comp", action=argparse.BooleanOptionalAction, default=None,
+        help="add the friction compensation of paper Eq. 10 on the measured roll rate (default off)",
+    )
+    p.add_argument(
+        "--friction-comp-Nm", dest="friction_comp_nm", type=_nonnegative_float, default=None, metavar="T",
+        help="saturation level of the compensation [N m] (default 18, paper Eq. 10)",
+    )
+    p.add_argument(
+        "--friction-comp-band-rad-s", dest="friction_comp_band", type=_positive_float, default=None, metavar="B",
+        help="roll-rate band of the compensation's linear part [rad/s] (default 0.005, paper Eq. 10)",
+    )
+    p.add_argument(
+        "--initial-roll-rad", dest="initial_roll", type=float, default=None, metavar="X",
+        help="initial roll at rest [rad] (friction scenario: 0.1, else 0)",
+    )
+    p.add_argument(
+        "--duration", type=float, default=None, metavar="S", help="duration [s] (turning 12, friction 20, push 8)"
+    )
     p.add_argument("--rate", type=float, default=None, metavar="HZ", help="log rate [Hz]")
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None, help="sensor noise")
     p.add_argument("--seed", type=int, default=None)
