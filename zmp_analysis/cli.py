@@ -19,7 +19,7 @@ from .errors import ZmpError, one_line
 
 __all__ = ["main"]
 
-COMMANDS = ("batch", "simulate", "design", "model")
+COMMANDS = ("batch", "simulate", "design", "model", "paper")
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -310,10 +310,28 @@ def _cmd_model(argv) -> int:
     return EXIT_OK
 
 
+def _cmd_paper(argv) -> int:
+    p = _Parser(
+        prog="zmp-analyze paper",
+        description="Reproduce the paper's Figs. 7-10, 12-15 and 18 on one page with claim tables.",
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help="directory for paper.html, paper.json and the figures")
+    _add_robot_option(p)
+    p.add_argument("--solver", default="newton-euler", choices=("newton-euler", "exudyn"),
+                   help="contact-force solver of the Fig. 18 analysis (default: newton-euler)")
+    args = p.parse_args(argv)
+
+    from . import paper
+
+    return paper.run_cli(args)
+
+
 def main(argv=None) -> int:
     """Entry point of ``zmp-analyze``; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    handlers = {"batch": _cmd_batch, "simulate": _cmd_simulate, "design": _cmd_design, "model": _cmd_model}
+    handlers = {"batch": _cmd_batch, "simulate": _cmd_simulate, "design": _cmd_design, "model": _cmd_model,
+                "paper": _cmd_paper}
     try:
         if argv and argv[0] in handlers:
             return handlers[argv[0]](argv[1:])
