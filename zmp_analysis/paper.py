@@ -912,6 +912,21 @@ def _turning_log(robot):
     return simulate(scenario, options, robot)
 
 
+def _yaw_ramps(t: np.ndarray, yaw_rad_s: np.ndarray) -> list[tuple[float, float]]:
+    """Intervals [s] in which the yaw rate moves between zero and its plateau.
+
+    A sample is inside a ramp when |ω| lies more than 0.01 % of its largest value
+    away from both 0 and that largest value (a simulated log has no noise to hide in).
+    """
+    top = float(np.max(np.abs(yaw_rad_s)))
+    if top <= 0:
+        return []
+    a = np.abs(yaw_rad_s)
+    inside = (a > 1e-4 * top) & (a < (1 - 1e-4) * top)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(np.int8), [0]])))
+    return [(float(t[i]), float(t[min(j, len(t)) - 1])) for i, j in zip(edges[::2], edges[1::2])]
+
+
 def _turn_window(events):
     """The steady window of the turn: the one with the largest |v·ω|."""
     windows = [w for w in events.steady_windows if math.isfinite(w.lateral_accel_m_s2)]
@@ -938,6 +953,9 @@ def _turn_sections(robot, solver: str) -> list[Section]:
         next_tr = min(later, key=lambda tr: tr.start_s) if later else None
     turn_start = window.demand_start_s if window else math.nan
     turn_end = next_tr.start_s if next_tr else (window.end_s if window else math.nan)
+    yaw_rate = robot.wheel_radius_m * (s["wheel_right_rad_s"].to_numpy() - s["wheel_left_rad_s"].to_numpy()) / robot.track_m
+    ramps = _yaw_ramps(t, yaw_rate)
+    ramps_text = " and ".join(f"{a:.2f}–{b:.2f} s" for a, b in ramps) or "none"
     sim_meta = {k: meta[k] for k in ("scenario", "controller", "preset", "kc_Nm_s_rad", "turn_speed_m_s",
                                       "turn_yaw_rate_rad_s", "duration_s", "rate_hz", "wheel_radius_m", "track_m")
                 if k in meta}
@@ -964,8 +982,8 @@ def _turn_sections(robot, solver: str) -> list[Section]:
             "The 'turning' scenario simulated with the options of the bundled logs/turning_default.csv "
             "(the toolkit's default controller): " + "; ".join(f"{k} = {v}" for k, v in sim_meta.items()) + ". "
             "The turn's constant stretch is the library's steady window of the turning demand v·ω "
-            "(find_events), whose edges come from the wheel speeds alone. The scenario's yaw-rate ramps run "
-            "3–4 s and 8–9 s."
+            "(find_events), whose edges come from the wheel speeds alone. The yaw rate from the wheel speeds "
+            f"ramps at {ramps_text}."
         ),
         png=_png(fig),
         claims=[
@@ -975,6 +993,7 @@ def _turn_sections(robot, solver: str) -> list[Section]:
             _close("… until 8.0 s", _PAPER["turn_end_s"], turn_end, 0.1, "s", "as above", fmt="{:.3f}"),
         ],
         numbers={"simulation": sim_meta, "turn_demand_start_s": turn_start, "turn_demand_end_s": turn_end,
+                 "yaw_rate_ramps_s": [list(r) for r in ramps],
                  "lateral_accel_m_s2": window.lateral_accel_m_s2 if window else None},
     )
 
@@ -1069,11 +1088,11 @@ def _turn_sections(robot, solver: str) -> list[Section]:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="lower left")
     peak_why = (
-        "the paper says 'approximately'; half a second is half of one of the scenario's yaw-rate ramps. "
-        "The scenario's turn-in ramp runs 3–4 s and its turn-out 8–9 s, and the ZMP peak follows the roll "
-        "acceleration that the ramp demands, inside the ramp; the paper's robot turned in earlier than 4 s "
-        "by an amount it does not print. Signs: a left turn (ω > 0) in the robot frame; the paper gives no "
-        "turning direction, so its 'overshoot'/'undershoot' are compared by time only"
+        "the paper says 'approximately'; half a second is about half of one of the simulated yaw-rate ramps. "
+        f"The simulated yaw rate ramps at {ramps_text}, and the ZMP peaks inside each ramp, where the roll "
+        "acceleration it demands is largest; the paper does not print its robot's ramps, so its peak times can "
+        "be compared but not reproduced. Signs: a left turn (ω > 0) in the robot frame; the paper gives no "
+        "turning direction, so its 'overshoot' and 'undershoot' are compared by time only"
     )
     claims = [
         _bound("ZMP y within ±0.01 m during steady turning", "±0.01 m", steady_max, band, "m",
