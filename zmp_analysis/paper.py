@@ -401,7 +401,7 @@ def _design_sections() -> list[Section]:
     ax_p.set_ylabel("phase [deg]")
     ax_p.set_xlabel("frequency [Hz]")
     for ax in (ax_g, ax_p):
-        ax.grid(True, which="both", alpha=0.3)
+        ax.grid(True, alpha=0.3)
     fig7 = Section(
         key="fig07_plant",
         figure=7,
@@ -505,7 +505,7 @@ def _design_sections() -> list[Section]:
     ax_p.set_yticks([-180, -135, -90, -45, 0])
     ax_p.set_xlabel("frequency [Hz]")
     for ax in (ax_g, ax_p):
-        ax.grid(True, which="both", alpha=0.3)
+        ax.grid(True, alpha=0.3)
     fig8 = Section(
         key="fig08_compensator",
         figure=8,
@@ -671,7 +671,7 @@ def _design_sections() -> list[Section]:
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("|τ/τdis| [dB]")
     ax.set_title("Fig. 10 — gain of −P·C/(1 + P·C): actuator input per disturbance moment")
-    ax.grid(True, which="both", alpha=0.3)
+    ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig10 = Section(
         key="fig10_tau_over_taudis",
