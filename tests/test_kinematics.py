@@ -1,9 +1,16 @@
 """Kinematics: resampling, zero-phase filtering and derivatives against analytic profiles."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from scipy import signal
 
+import zmp_analysis as za
+from zmp_analysis import kinematics, newton_euler, zmp
 from zmp_analysis.kinematics import from_samples
+
+LOGS = Path(__file__).resolve().parent.parent / "logs"
 
 R_M, B_M = 0.1, 0.4  # wheel radius and track of the test drive [m]
 
@@ -22,8 +29,8 @@ def test_constant_turn_follows_the_analytic_circle():
     np.testing.assert_allclose(traj.v_m_s, v, atol=1e-9)
     np.testing.assert_allclose(traj.yaw_rate_rad_s, w, atol=1e-9)
     np.testing.assert_allclose(traj.yaw_rad, w * (t - t[0]), atol=1e-9)
-    # Position integrates v cos ψ with cubic splines at 1 ms: the local error is
-    # O(h^4 v ω^3), far below 1e-8 m over 6 s.
+    # Position integrates v cos ψ with quintic splines at 1 ms: the error is
+    # O(h^6 v ω^5) per unit time, far below 1e-8 m over 6 s.
     np.testing.assert_allclose(traj.x_m, radius * np.sin(w * t), atol=1e-8)
     np.testing.assert_allclose(traj.y_m, radius * (1 - np.cos(w * t)), atol=1e-8)
     np.testing.assert_allclose(traj.wheel_left_rad, wl * t, atol=1e-9)
@@ -32,8 +39,8 @@ def test_constant_turn_follows_the_analytic_circle():
 
 def test_roll_derivatives_of_a_sinusoid():
     # θ = A sin(2π f t), f = 1 Hz, cutoff 8 Hz: the forward-backward 4th-order
-    # Butterworth scales 1 Hz by 1/(1+(1/8)^8) ≈ 1 - 6e-8; the cubic-spline second
-    # derivative errs by ~(ω h)^2/12 ≈ 3e-6 relative at h = 1 ms. 1e-4 of the
+    # Butterworth scales 1 Hz by 1/(1+(1/8)^8) ≈ 1 - 6e-8; the spline's second
+    # derivative errs by ~(ω h)^4/720 ≈ 2e-12 relative at h = 1 ms. 1e-4 of the
     # amplitude covers both with margin; edges excluded (odd padding is exact for
     # a sine through zero at the start but not at an arbitrary end phase).
     A, f = 0.05, 1.0
@@ -90,8 +97,8 @@ def test_cutoff_above_nyquist_is_rejected():
 def test_strokes_from_roll_and_roll_from_strokes():
     # Without logged strokes they follow from the roll through ±(b/2) tan θ with
     # their derivatives by the chain rule; given strokes, the roll is
-    # atan((s_L − s_R)/b). θ = A sin(ωt) by hand; splines at 1 ms: 1e-6 relative
-    # on the second derivative (see above), so 1e-4 of the amplitude again.
+    # atan((s_L − s_R)/b). θ = A sin(ωt) by hand; splines at 1 ms: ~1e-11 relative
+    # on the second derivative (see above); 1e-4 of the amplitude again.
     A, w = 0.06, 2 * np.pi
     t = np.arange(0, 3.0 + 1e-12, 1e-3)
     th, th_d, th_dd = A * np.sin(w * t), A * w * np.cos(w * t), -A * w * w * np.sin(w * t)
@@ -126,9 +133,7 @@ def test_strokes_from_roll_and_roll_from_strokes():
 
 def test_cambered_wheels_turn_slower_and_widen_the_track():
     # With the body (and the wheels) leaning by θ, the contacts lie at
-    # ±b/(2 cos θ): the same spin difference yaws the robot at r cos θ Δω / b,
-    # and while θ changes the origin (midway between the contacts) moves
-    # sideways at −d/dt (b/(2 cos θ)) because the left contact stays put.
+    # ±b/(2 cos θ): the same spin difference yaws the robot at r cos θ Δω / b.
     t = np.arange(0, 2.0 + 1e-12, 1e-3)
     one = np.ones_like(t)
     theta = -0.06
@@ -136,7 +141,147 @@ def test_cambered_wheels_turn_slower_and_widen_the_track():
     np.testing.assert_allclose(traj.yaw_rate_rad_s, R_M * np.cos(theta) * 2 / B_M, rtol=1e-12)
     np.testing.assert_allclose(traj.v_m_s, R_M * 10, rtol=1e-12)
     np.testing.assert_allclose(traj.v_lateral_m_s, 0.0, atol=1e-15)
-    th = 0.05 * t  # a roll ramp: d/dt (b/(2 cos θ)) = (b/2) tan θ sec θ θ'
+
+
+def test_widening_track_moves_both_contacts_out_equally():
+    # Driving straight while the lean ramps up, the track on the floor widens to
+    # b / cos θ. With no lateral slip at the axle midpoint (the symmetric choice)
+    # the origin, midway between the contacts, keeps its floor line y = 0 and
+    # each contact moves out by (b/2)(1/cos θ − 1): 0.5 mm at the end here.
+    # Constraining one wheel instead would move the origin by that much.
+    t = np.arange(0, 2.0 + 1e-12, 1e-3)
+    one = np.ones_like(t)
+    th = 0.05 * t
     traj = from_samples(t, th, 9 * one, 9 * one, R_M, B_M, cutoff_hz=None)
-    expected = -0.5 * B_M * np.tan(th) / np.cos(th) * 0.05
-    np.testing.assert_allclose(traj.v_lateral_m_s[5:-5], expected[5:-5], atol=1e-10)
+    np.testing.assert_allclose(traj.v_lateral_m_s, 0.0, atol=1e-15)
+    np.testing.assert_allclose(traj.v_lateral_rate_m_s2, 0.0, atol=1e-15)
+    np.testing.assert_allclose(traj.yaw_rad, 0.0, atol=1e-15)
+    np.testing.assert_allclose(traj.y_m, 0.0, atol=1e-15)
+    np.testing.assert_allclose(traj.x_m, R_M * 9 * t, atol=1e-12)
+    widening = 0.5 * B_M * (1 / np.cos(th[-1]) - 1)
+    assert widening > 4e-4  # what a one-sided choice would have moved the origin
+
+
+# --- derivatives ------------------------------------------------------------
+
+
+def _second_difference(x, h, points):
+    """Central second difference of order points - 1 at the inner samples."""
+    if points == 5:
+        c = np.array([-1, 16, -30, 16, -1]) / 12.0
+    else:
+        c = np.array([2, -27, 270, -490, 270, -27, 2]) / 180.0
+    m = len(c) // 2
+    n = x.size
+    return sum(c[k] * x[k : n - 2 * m + k] for k in range(len(c))) / (h * h), m
+
+
+def test_second_derivative_of_a_sinusoid_is_fourth_order():
+    # Reference: θ = A sin ωt by hand. For an interpolating quintic spline on a
+    # uniform grid the second derivative at the knots of e^{iωt} is, away from
+    # the ends, exactly the B-spline symbol ratio
+    #   S''/f'' = (1 − (2/3) cos u − (1/3) cos 2u) / (u² (66 + 52 cos u + 2 cos 2u)/120),
+    # u = ω h, whose expansion is 1 + u⁴/720 + O(u⁶): fourth order (a cubic
+    # spline's is 1 − u²/12). 10 Hz at 1 ms: 2.2e-8 relative, well above the
+    # round-off of the resampled stamps (~1e-11 relative here). The inner
+    # samples (50 from the ends, where the not-a-knot end's influence has
+    # decayed by 0.43⁵⁰) must match the symbol to 2 %, and halving the step
+    # must cut their error by 2⁴ (to the O(u⁶) term: 15 to 17). The ends have
+    # a larger error of their own, which must shrink at least as fast.
+    A, w = 0.05, 2 * np.pi * 10.0
+
+    def errors(h):
+        t = h * np.arange(int(round(2.0 / h)) + 1)
+        traj = from_samples(t, A * np.sin(w * t), np.zeros_like(t), np.zeros_like(t), R_M, B_M, cutoff_hz=None)
+        err = np.abs(traj.roll_acc_rad_s2 + A * w * w * np.sin(w * t)) / (A * w * w)
+        u = w * h
+        symbol = (1 - (2 / 3) * np.cos(u) - (1 / 3) * np.cos(2 * u)) / (u * u * (66 + 52 * np.cos(u) + 2 * np.cos(2 * u)) / 120)
+        assert symbol - 1 == pytest.approx(u**4 / 720, rel=0.02)
+        assert err[50:-50].max() == pytest.approx(symbol - 1, rel=0.02)
+        # the rate is a derivative order more accurate
+        rate_err = np.abs(traj.roll_rate_rad_s - A * w * np.cos(w * t)) / (A * w)
+        assert rate_err[50:-50].max() < 0.1 * (symbol - 1)
+        return err[50:-50].max(), err.max()
+
+    (inner_2, end_2), (inner_1, end_1) = errors(2e-3), errors(1e-3)
+    assert 15 < inner_2 / inner_1 < 17
+    assert end_2 / end_1 > 16
+
+
+def test_second_derivative_matches_seven_point_differences_on_a_log():
+    # The 500 Hz push log, filtered at 5 Hz: the stroke acceleration the
+    # trajectory carries against central differences of the same filtered
+    # stroke. Their leading errors, all proportional to the sixth derivative:
+    # spline +h⁴/720, 5-point −h⁴/90, 7-point −h⁶/560 (negligible). So the
+    # spline's distance to the 7-point difference is 1/8 of the 5-point one's;
+    # 1/4 bounds it. A cubic spline's O(h²) error is ~2000 times larger here.
+    log = za.read_log(LOGS / "push_default.csv")
+    robot = za.load_robot()
+    traj = kinematics.prescribe(log, robot, cutoff_hz=5.0)
+    h = traj.dt_s
+    x = traj.actuator_left_m  # the filtered (s_L − s_R)/2 on the grid
+    d7, m7 = _second_difference(x, h, 7)
+    d5, m5 = _second_difference(x, h, 5)
+    d5 = d5[m7 - m5 : d5.size - (m7 - m5)]
+    spline = traj.actuator_left_m_s2[m7:-m7]
+    far = slice(50, -50)  # away from the spline's not-a-knot ends
+    five_vs_seven = np.abs(d5 - d7)[far].max()
+    assert np.abs(spline - d7)[far].max() <= 0.25 * five_vs_seven
+    # and small on the signal's scale: 1e-7 of the peak acceleration
+    assert np.abs(spline - d7)[far].max() <= 1e-7 * np.abs(d7).max()
+
+
+# --- filter end extension ---------------------------------------------------
+
+
+def test_filter_decay_length_matches_the_impulse_response():
+    # Reference: the analog Butterworth's slowest pole pair decays as
+    # exp(−2π fc sin(π/2N) t), reaching FILTER_DECAY after
+    # ln(1/FILTER_DECAY) / (2π fc sin(π/2N)); the discrete response's residues
+    # add a little (under 10 %). The response beyond the length stays below
+    # FILTER_DECAY of its peak.
+    for dt, fc in ((1e-3, 5.0), (2e-3, 5.0), (1e-3, 2.0)):
+        n = kinematics.filter_decay_samples(dt, fc)
+        rate = 2 * np.pi * fc * np.sin(np.pi / (2 * kinematics.FILTER_ORDER))
+        analog = np.log(1 / kinematics.FILTER_DECAY) / rate / dt
+        assert analog < n < 1.1 * analog
+        sos = signal.butter(kinematics.FILTER_ORDER, fc, btype="low", fs=1 / dt, output="sos")
+        h = np.abs(signal.sosfilt(sos, np.r_[1.0, np.zeros(3 * n)]))
+        assert h[n:].max() < kinematics.FILTER_DECAY * h.max()
+
+
+def test_filter_extension_is_long_enough(monkeypatch):
+    # The odd extension at the log's ends is as long as the filter's impulse
+    # response takes to decay to 1e-17, so a longer one must not change the
+    # result: Newton–Euler ZMP of the turning log (12 s; it ends in motion)
+    # with the derived extension against three times it, within 1e-9 m
+    # (measured: round-off, ~4e-12 m). The former extension of four cutoff
+    # periods (0.8 s) moved zmp_x by ~9e-7 m at the end: the check sees that.
+    log = za.read_log(LOGS / "turning_default.csv")
+    robot = za.load_robot()
+    decay = kinematics.filter_decay_samples
+
+    def zmp_with(extension):
+        monkeypatch.setattr(kinematics, "filter_decay_samples", extension)
+        traj = kinematics.prescribe(log, robot, cutoff_hz=5.0)
+        return zmp.zmp_frame(newton_euler.solve(traj, robot))
+
+    derived = zmp_with(decay)
+    longer = zmp_with(lambda dt, fc: 3 * decay(dt, fc))
+    shorter = zmp_with(lambda dt, fc: int(round(4.0 / (fc * dt))))
+    for col in ("zmp_x_m", "zmp_y_m"):
+        np.testing.assert_allclose(derived[col], longer[col], rtol=0, atol=1e-9)
+    assert np.abs(shorter["zmp_x_m"] - longer["zmp_x_m"]).max() > 1e-7
+
+
+def test_short_log_caps_the_extension():
+    # A log shorter than the filter's decay length (40 samples at 1 kHz against
+    # ~3300) is extended by what it has; a constant passes unchanged.
+    t = np.arange(40) * 1e-3
+    one = np.ones_like(t)
+    traj = from_samples(t, 0.02 * one, 5 * one, 5 * one, R_M, B_M, cutoff_hz=5.0)
+    np.testing.assert_allclose(traj.roll_rad, 0.02, atol=1e-12)
+    np.testing.assert_allclose(traj.roll_acc_rad_s2, 0.0, atol=1e-6)
+    # the smallest grid (4 samples) falls back to the cubic spline
+    short = from_samples(t[:4], 0.02 * one[:4], 5 * one[:4], 5 * one[:4], R_M, B_M, cutoff_hz=None)
+    np.testing.assert_allclose(short.wheel_left_rad, 5 * t[:4], atol=1e-12)

@@ -95,7 +95,7 @@ def test_tilted_robot_at_rest(robot, theta):
 
 
 def test_steady_turn_closed_form(robot):
-    # Steady left turn with the lean of DESIGN §3, θ* = -atan(vω/g). Closed form,
+    # Steady left turn with the lean that balances it, θ* = -atan(vω/g). Closed form,
     # part by part: the wheels tilt with the body, so their contacts lie at
     # y = ±b/(2 cos θ) and rolling without slip gives ω = r (ωR − ωL) cos θ / b.
     # Every COM fixed in the yawing frame at (x, y, z) accelerates by

@@ -25,7 +25,7 @@ from zmp_analysis.kinematics import Trajectory
 
 replay = pytest.importorskip("zmp_analysis.replay")
 
-G = 9.81  # [m/s^2], DESIGN §3
+G = 9.81  # [m/s^2], the package's standard gravity
 BODIES = ("upper", "leg_left", "leg_right", "wheel_left", "wheel_right")
 SIGN = {"left": 1.0, "right": -1.0}
 EZ = np.array([0.0, 0.0, 1.0])
@@ -93,7 +93,9 @@ def _trajectory(robot, t, theta, theta_d, theta_dd, v, spin_difference):
     """Trajectory with roll θ(t), constant speed v and constant ωR − ωL.
 
     Strokes ±(b/2) tan θ with their derivatives by the chain rule; yaw rate
-    r cos θ (ωR − ωL)/b; lateral speed of the origin −d/dt (b/(2 cos θ)).
+    r cos θ (ωR − ωL)/b; no lateral speed of the origin (the axle midpoint does
+    not slip sideways; the wheels slip by ±d/dt (b/(2 cos θ)) as the track on
+    the floor widens).
     """
     n = t.size
     zero = np.zeros(n)
@@ -107,10 +109,6 @@ def _trajectory(robot, t, theta, theta_d, theta_dd, v, spin_difference):
     s_dd = 0.5 * b * (sec2 * theta_dd + 2.0 * sec2 * tan * theta_d**2)
     yaw_rate = r * np.cos(theta) * spin_difference / b
     yaw_acc = -r * np.sin(theta) * theta_d * spin_difference / b
-    # d/dt (b/(2 cos θ)) = (b/2) sec θ tan θ θ'
-    sec = 1.0 / np.cos(theta)
-    v_lat = -0.5 * b * sec * tan * theta_d
-    v_lat_d = -0.5 * b * (sec * tan * theta_dd + (sec * tan**2 + sec**3) * theta_d**2)
     tau = t - t[0]
     dt = float(t[1] - t[0])
     yaw = np.concatenate([[0.0], np.cumsum(0.5 * (yaw_rate[1:] + yaw_rate[:-1]) * dt)])
@@ -134,8 +132,8 @@ def _trajectory(robot, t, theta, theta_d, theta_dd, v, spin_difference):
         yaw_acc_rad_s2=yaw_acc,
         x_m=v * tau,
         y_m=zero.copy(),
-        v_lateral_m_s=v_lat,
-        v_lateral_rate_m_s2=v_lat_d,
+        v_lateral_m_s=zero.copy(),
+        v_lateral_rate_m_s2=zero.copy(),
         actuator_left_m=s,
         actuator_right_m=-s,
         actuator_left_m_s=s_d,
@@ -263,10 +261,9 @@ def rolling_reference(robot, theta_of_t, t):
     Positions of the COMs are the closed-form pose of each body; their
     accelerations are fourth-order central differences of those positions
     (step 1e-3 s: truncation ~1e-10 m/s², far below the tolerances). The
-    robot-frame origin, midway between the front contacts, itself moves: the
-    left wheel, the one constrained laterally, keeps its contact in place while
-    the track on the floor widens to b / cos θ, so the origin sits at
-    y = −b/(2 cos θ) from it and accelerates by the second difference of that.
+    robot-frame origin, midway between the front contacts, stays in place: the
+    axle midpoint does not slip sideways, and as the track on the floor widens
+    to b / cos θ both wheels slip outwards by the same amount.
     Bodies turn with ω = θ̇ e_x, α = θ̈ e_x (wheels do not spin):
     Ḣ = I α + ω × I ω.
     """
@@ -280,13 +277,11 @@ def rolling_reference(robot, theta_of_t, t):
         th = ths[2]
         th_d = (ths[0] - 8 * ths[1] + 8 * ths[3] - ths[4]) / (12 * h)
         th_dd = (-ths[0] + 16 * ths[1] - 30 * th + 16 * ths[3] - ths[4]) / (12 * h * h)
-        o = [-0.5 * robot.track_m / math.cos(a) for a in ths]
-        a_origin = np.array([0.0, (-o[0] + 16 * o[1] - 30 * o[2] + 16 * o[3] - o[4]) / (12 * h * h), 0.0])
         for body in BODIES:
             mp = robot.body_mass(body)
             p = [pose(robot, body, a)[0] for a in ths]
             com, inertia = pose(robot, body, th)
-            acc = a_origin + (-p[0] + 16 * p[1] - 30 * p[2] + 16 * p[3] - p[4]) / (12 * h * h)
+            acc = (-p[0] + 16 * p[1] - 30 * p[2] + 16 * p[3] - p[4]) / (12 * h * h)
             w, alpha = th_d * ex, th_dd * ex
             hdot = inertia @ alpha + np.cross(w, inertia @ w)
             f = mp.mass_kg * (acc + np.array([0.0, 0.0, G]))
@@ -368,7 +363,7 @@ def test_tilted_at_rest_weight_zmp_and_actuators(robot, theta):
 
 
 def test_positive_roll_moves_zmp_to_minus_y(robot):
-    # DESIGN §3: θ > 0 tilts the top toward −y, so the ZMP moves toward −y, and
+    # Sign convention: θ > 0 tilts the top toward −y, so the ZMP moves toward −y, and
     # the ball screws hold it with a negative roll moment.
     out = {}
     for theta in (0.0, 0.05):
@@ -381,7 +376,7 @@ def test_positive_roll_moves_zmp_to_minus_y(robot):
 @pytest.mark.parametrize(
     "v, omega, theta",
     [
-        (0.5, 0.5, -math.atan(0.25 / G)),  # the balanced lean of DESIGN §3
+        (0.5, 0.5, -math.atan(0.25 / G)),  # the lean θ* = −atan(vω/g) that balances the turn
         (0.8, -0.6, 0.04),  # right turn, leaning out of the turn
     ],
 )
@@ -415,7 +410,9 @@ def test_steady_turn_matches_closed_form(robot, v, omega, theta):
     # takes none); longitudinal from F_x and the yaw moment about O.
     y_c = contact_y(robot, theta)
     np.testing.assert_allclose(df["fy_front_N"].to_numpy(), force[1], atol=5e-4)
-    np.testing.assert_allclose(df["fy_right_N"], 0.0, atol=1e-9)
+    # Only the sum is determined; it is reported split evenly (round-off only).
+    np.testing.assert_allclose(df["fy_left_N"], 0.5 * df["fy_front_N"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(df["fy_right_N"], 0.5 * df["fy_front_N"], rtol=0, atol=1e-12)
     fx = {"left": 0.5 * (force[0] - moment[2] / y_c), "right": 0.5 * (force[0] + moment[2] / y_c)}
     np.testing.assert_allclose(df["fx_left_N"].to_numpy(), fx["left"], atol=5e-4)
     np.testing.assert_allclose(df["fx_right_N"].to_numpy(), fx["right"], atol=5e-4)
@@ -485,6 +482,38 @@ def test_rolling_body_at_standstill(robot):
         )
         for side in ("left", "right"):
             assert df.iloc[rows][f"actuator_force_{side}_N"].iloc[i] == pytest.approx(act[side], abs=5e-3)
+
+
+def test_axle_midpoint_does_not_slip_sideways(robot):
+    # The lateral condition sits at the axle midpoint, and the wheels share the
+    # widening of the track. At standstill with the body rolling, θ(t) =
+    # A cos(2π f t + φ), there is no yaw, so world and robot y coincide. By
+    # hand: the tilted wheels' lowest points are at ±b/(2 cos θ) from the
+    # origin, which does not move; the disc of the lateral condition touches
+    # the floor at their midpoint; the upper body's point there has no lateral
+    # velocity. exudyn's rolling conditions are velocity-level, which the step
+    # ends satisfy to round-off (measured 7e-15 m/s; bound 1e-12 m/s, against
+    # the wheels' own lateral slip of up to (b/2) tan θ sec θ θ' = 1.6e-3 m/s
+    # here); the positions follow through generalized-alpha's update, which
+    # lets them drift by O(h²) (measured 2e-10 m; bound 1e-9 m). The disc's
+    # contact is the midpoint by geometry: round-off (1e-12 m).
+    dt, n = 1e-3, 501
+    _, derivatives = _sinusoid(0.05, 1.0, 0.7)
+    t = dt * np.arange(n)
+    traj = _trajectory(robot, t, *derivatives(t), 0.0, 0.0)
+    model = replay.build_model(robot, traj, diagnostics=True)
+    model.run()
+    data = model.sensor_data
+    theta = traj.roll_rad
+    half = 0.5 * robot.track_m / np.cos(theta)
+    left, right = data["contact_left"][:, 1:4], data["contact_right"][:, 1:4]
+    origin0 = 0.5 * (left[0] + right[0])
+    np.testing.assert_allclose(left[:, 1] - origin0[1], half, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(right[:, 1] - origin0[1], -half, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(data["contact_axle"][:, 1:4], 0.5 * (left + right), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(data["origin_velocity"][:, 2], 0.0, rtol=0, atol=1e-12)
+    slip = 0.5 * robot.track_m * np.tan(theta) / np.cos(theta) * traj.roll_rate_rad_s
+    assert np.abs(slip).max() > 1e-3
 
 
 def test_start_without_preroll_has_transient(robot):
@@ -636,8 +665,8 @@ def test_bundled_log_agrees_with_newton_euler(log_name):
     # independent Newton–Euler path (closed-form momentum rates of the same
     # trajectory, no constraints). The difference is generalized-alpha's
     # second-order error in the accelerations of the driven strokes: measured
-    # 5.7e-7 m (turning, h = 1 ms); 5e-6 m bounds both. The ZMP band of
-    # interest is 10 mm.
+    # 3.3e-8 m (turning, h = 1 ms) and 3.6e-6 m (push, h = 2 ms; a quarter of
+    # that at 1 ms); 5e-6 m bounds both. The ZMP band of interest is 10 mm.
     from pathlib import Path
 
     from zmp_analysis import kinematics, newton_euler
@@ -646,7 +675,7 @@ def test_bundled_log_agrees_with_newton_euler(log_name):
 
     robot = load_robot()
     log = read_log(Path(__file__).resolve().parents[1] / "logs" / log_name)
-    traj = kinematics.prescribe(log, robot)
+    traj = kinematics.prescribe(log, robot, cutoff_hz=5.0)
     ours = replay.replay(traj, robot)
     ref = newton_euler.solve(traj, robot)
     zx, zy, total = zmp_of(ours)
@@ -667,9 +696,9 @@ def test_parallel_replay_joins_its_parts_seamlessly():
     # three parts side by side against one replay. Each part starts 100 steps early
     # through the logged motion (after its pre-roll), so away from the joins the
     # parts follow the same integration and agree to the Newton tolerance; the
-    # bound 1e-7 m of ZMP and 1e-3 N is far below the integrator's own error
-    # against Newton–Euler (5.7e-7 m on this log) and would catch a part offset by
-    # one sample (~1e-4 m) or a join without warm-up (the start-up transient).
+    # bound 1e-7 m of ZMP and 1e-3 N is far below the ZMP band of interest
+    # (10 mm) and would catch a part offset by one sample (~1e-4 m) or a join
+    # without warm-up (the start-up transient).
     from pathlib import Path
 
     from zmp_analysis import kinematics
@@ -678,7 +707,7 @@ def test_parallel_replay_joins_its_parts_seamlessly():
 
     robot = load_robot()
     log = read_log(Path(__file__).resolve().parents[1] / "logs" / "turning_default.csv")
-    traj = kinematics.prescribe(log, robot).slice(2000, 8000)
+    traj = kinematics.prescribe(log, robot, cutoff_hz=5.0).slice(2000, 8000)
     one = replay.replay(traj, robot)
     parts = replay.replay_parallel(traj, robot, 3)
     assert list(parts.columns) == list(one.columns) and len(parts) == len(one)

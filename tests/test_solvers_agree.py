@@ -22,7 +22,7 @@ def robot():
 
 
 def _both(log_name, robot, start_s=None, stop_s=None):
-    traj = kinematics.prescribe(za.read_log(LOGS / log_name), robot)
+    traj = kinematics.prescribe(za.read_log(LOGS / log_name), robot, cutoff_hz=5.0)
     if start_s is not None:
         i0, i1 = np.searchsorted(traj.time_s, [start_s, stop_s])
         traj = traj.slice(i0, i1)
@@ -30,7 +30,7 @@ def _both(log_name, robot, start_s=None, stop_s=None):
 
 
 def test_turning_log_exudyn_matches_newton_euler(robot):
-    # Issue acceptance: max |Δ zmp_y| <= 1e-5 m and max |Δ Σfz| <= 1e-3 N on the
+    # Acceptance: max |Δ zmp_y| <= 1e-5 m and max |Δ Σfz| <= 1e-3 N on the
     # whole bundled turning log. The residual differences come from the
     # generalized-alpha discretisation of the prescribed accelerations (O(h²) on
     # signals filtered at 5 Hz) and the Newton tolerance 1e-10.

@@ -8,9 +8,18 @@ therefore
 1. resampled onto a uniform grid (linear interpolation; the log's own stamps
    need not be uniform),
 2. low-pass filtered with zero phase (Butterworth, forward–backward, so no
-   delay is introduced between roll and wheel signals),
-3. represented by C2 cubic splines, whose derivatives and antiderivatives give
-   rates, accelerations and wheel angles consistently.
+   delay is introduced between roll and wheel signals). The signal is extended
+   at both ends by its odd reflection over :func:`filter_decay_samples` (the
+   length after which the filter's impulse response has decayed to
+   :data:`FILTER_DECAY` of its peak, at most the log's length), so the filter's
+   start-up transient has died out before it reaches the log and a longer
+   extension would not change the result,
+3. represented by quintic interpolating splines (not-a-knot ends), whose
+   derivatives and antiderivatives give rates, accelerations and wheel angles
+   consistently. A cubic spline's second derivative at the knots is only
+   second-order accurate (relative error ``(ω h)² / 12`` for a sinusoid of
+   angular frequency ω at step h); the quintic's is fourth-order
+   (``(ω h)⁴ / 720``).
 
 Posture (paper Fig. 17): each front wheel sits on a leg that a ball screw moves
 along the body z axis; the strokes ``s_L``, ``s_R`` (extension from the nominal
@@ -26,19 +35,33 @@ report can say how large it was.
 
 Drive kinematics with cambered wheels. The robot-frame origin O is the midpoint
 of the two front contacts, which lie on the frame's y axis at ``±b/(2 cos θ)``
-(the wheels tilt with the body). Rolling without slip at both contacts
-(no longitudinal slip at either wheel, no lateral slip at the left one, the
-contact the replay constrains laterally) gives, with ``ωL``, ``ωR`` the spin
-rates relative to the legs,
+(the wheels tilt with the body). With ``ωL``, ``ωR`` the spin rates relative
+to the legs, no longitudinal slip at either contact gives
 
 * ``v = r (ωL + ωR) / 2`` (forward speed of O),
 * ``ω = r cos θ (ωR − ωL) / b`` (yaw rate),
-* ``v_lat = −d/dt (b / (2 cos θ))`` (lateral speed of O: the track on the floor
-  widens by ``b (1/cos θ − 1)`` as the body leans, and the right wheel takes it up),
 
-which reduce to DESIGN §3's ``v = r (ωL + ωR)/2``, ``ω = r (ωR − ωL)/b`` at
-θ = 0. The heading and the floor position of the origin are integrated from
-them, starting at zero.
+which reduce to the plain differential drive ``v = r (ωL + ωR)/2``,
+``ω = r (ωR − ωL)/b`` at θ = 0.
+
+Lateral slip. The material point of a wheel at its contact moves sideways, in
+the robot frame, at ``v_lat ± d/dt (b / (2 cos θ))`` (+ left, − right; the roll
+about the floor line through O moves no point of that line sideways, the
+stroke rate ``±(b/2) sec²θ θ'`` along the tilted leg and the roll of the hub
+above the contact add up to the change of the half track on the floor). While
+the body leans the track on the floor widens by ``b (1/cos θ − 1)``, so at
+least one wheel must slip sideways; a rigid model cannot say which. The
+neutral choice, the one that gives a log and its mirror image mirror-image
+results, is that both wheels slip equally and oppositely and the axle midpoint
+does not slip: the material point of the upper body at O (the contact point a
+disc at the midpoint of the hubs would have) has no lateral velocity, so
+
+* ``v_lat = 0`` (lateral speed of O in the robot frame).
+
+This is what the exudyn replay constrains (one lateral no-slip condition at
+the axle midpoint, none at the wheels) and what the Newton–Euler path
+assumes. The heading and the floor position of the origin are integrated from
+``v``, ``ω`` and ``v_lat``, starting at zero.
 """
 
 from __future__ import annotations
@@ -47,13 +70,16 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy import signal
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import make_interp_spline
 
 from . import _jets as jets
 
 __all__ = [
     "DEFAULT_CUTOFF_HZ",
     "FILTER_ORDER",
+    "FILTER_DECAY",
+    "SPLINE_DEGREE",
+    "filter_decay_samples",
     "Trajectory",
     "prescribe",
     "from_samples",
@@ -70,12 +96,21 @@ DEFAULT_CUTOFF_HZ = 5.0
 #: so the effective magnitude response is that of order 8 and zero phase).
 FILTER_ORDER = 4
 
+#: Relative level [-] below which the filter's impulse response counts as
+#: decayed: a transient started that many samples away changes a result by less
+#: than the round-off of double precision.
+FILTER_DECAY = 1e-17
+
+#: Degree of the interpolating splines that give derivatives and integrals.
+SPLINE_DEGREE = 5
+
 
 @dataclass
 class Trajectory:
     """Prescribed motion of the robot on a uniform time grid.
 
-    All arrays have shape ``(n,)``. Angles are in the robot frame of DESIGN §3.
+    All arrays have shape ``(n,)``. Angles are in the robot frame (x forward,
+    y left, z up; roll positive tilting the top toward −y).
 
     Attributes
     ----------
@@ -102,8 +137,9 @@ class Trajectory:
         Floor position of the robot-frame origin in the world frame [m],
         zero at the first sample.
     v_lateral_m_s, v_lateral_rate_m_s2 : (n,) float
-        Lateral speed of the robot-frame origin in the robot frame [m/s] (see
-        the module notes) and its rate [m/s^2].
+        Lateral speed of the robot-frame origin in the robot frame [m/s] and
+        its rate [m/s^2]: zero, no lateral slip at the axle midpoint (see the
+        module notes).
     actuator_left_m, actuator_right_m : (n,) float
         Ball-screw strokes that drive the model [m] (extension from the nominal
         stance; the antisymmetric pair ``±(s_L − s_R)/2``).
@@ -176,13 +212,70 @@ class Trajectory:
         return Trajectory(**values)
 
 
+def filter_decay_samples(dt_s: float, cutoff_hz: float) -> int:
+    """Length of the low-pass filter's impulse response down to :data:`FILTER_DECAY`.
+
+    Parameters
+    ----------
+    dt_s : float
+        Grid step [s].
+    cutoff_hz : float
+        Cutoff of the :data:`FILTER_ORDER` Butterworth low-pass [Hz], below the
+        Nyquist frequency of the grid.
+
+    Returns
+    -------
+    int
+        The number of samples after which the filter's (one-pass) impulse
+        response stays below :data:`FILTER_DECAY` of its peak: how far a start-up
+        transient or an edge reaches into a filtered signal. Used for the
+        filter's end extension here and for the overlap of chunked kinematics
+        (:func:`zmp_analysis.longlog.overlap_samples`).
+    """
+    sos = _butter(dt_s, cutoff_hz)
+    radius = float(np.max(np.abs(signal.sos2zpk(sos)[1])))
+    # Twice the pure pole decay length covers the residues and the polynomial
+    # growth of the cascade's response.
+    length = int(2 * np.log(FILTER_DECAY) / np.log(radius)) + 64
+    impulse = np.zeros(length)
+    impulse[0] = 1.0
+    h = np.abs(signal.sosfilt(sos, impulse))
+    above = np.flatnonzero(h > FILTER_DECAY * h.max())
+    return int(above[-1]) + 1
+
+
+def _butter(dt_s: float, cutoff_hz: float) -> np.ndarray:
+    return signal.butter(FILTER_ORDER, cutoff_hz, btype="low", fs=1.0 / dt_s, output="sos")
+
+
 def _lowpass(x: np.ndarray, dt_s: float, cutoff_hz: float) -> np.ndarray:
-    sos = signal.butter(FILTER_ORDER, cutoff_hz, btype="low", fs=1.0 / dt_s, output="sos")
-    # Odd padding over about four periods of the cutoff: long enough for the
-    # filter's start-up transient to die out inside the padding, so that ramps
-    # and logs that start in motion come through without an edge transient.
-    padlen = min(max(3 * (2 * len(sos) + 1), int(round(4.0 / (cutoff_hz * dt_s)))), x.size - 1)
+    sos = _butter(dt_s, cutoff_hz)
+    # Odd extension over the filter's decay length (capped by the log): the
+    # start-up transient dies out inside it, and ramps and logs that start in
+    # motion come through without an edge transient.
+    padlen = min(max(3 * (2 * len(sos) + 1), filter_decay_samples(dt_s, cutoff_hz)), x.size - 1)
     return signal.sosfiltfilt(sos, x, padtype="odd", padlen=padlen)
+
+
+def _spline(grid: np.ndarray, samples: np.ndarray):
+    """Interpolating spline of degree :data:`SPLINE_DEGREE` (not-a-knot ends)
+    of ``samples - samples[0]``.
+
+    Its derivatives are those of the samples' spline; leaving out the first
+    value keeps a constant signal's derivatives exactly zero (the spline's
+    coefficients carry the round-off of the values they interpolate, which
+    its second derivative amplifies by ~1/h² at the ends). A grid too short
+    for the degree (fewer than ``SPLINE_DEGREE + 1`` points) gets the cubic.
+    """
+    degree = SPLINE_DEGREE if grid.size > SPLINE_DEGREE else 3
+    return make_interp_spline(grid, samples - samples[0], k=degree)
+
+
+def _integral(grid: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """Integral of the spline of ``samples`` from the first grid point, on the grid."""
+    anti = _spline(grid, samples).antiderivative()
+    values = anti(grid)
+    return values - values[0] + samples[0] * (grid - grid[0])
 
 
 def drive_rates(roll: jets.Jet, wheel_left: jets.Jet, wheel_right: jets.Jet, wheel_radius_m: float, track_m: float):
@@ -191,24 +284,25 @@ def drive_rates(roll: jets.Jet, wheel_left: jets.Jet, wheel_right: jets.Jet, whe
     Parameters
     ----------
     roll : Jet
-        θ of the body with its rate and acceleration.
+        θ of the body [rad] with its rate [rad/s] and acceleration [rad/s^2].
     wheel_left, wheel_right : Jet
-        Spin rates relative to the legs [rad/s] and their rates.
+        Spin rates relative to the legs [rad/s] and their rates [rad/s^2].
     wheel_radius_m, track_m : float
         r and b [m].
 
     Returns
     -------
     v, yaw_rate, v_lateral : Jet
-        ``r (ωL + ωR)/2``, ``r cos θ (ωR − ωL)/b`` and ``−d/dt (b/(2 cos θ))``;
-        values and first derivatives are exact (the second derivatives would
-        need the roll's third).
+        ``r (ωL + ωR)/2`` [m/s], ``r cos θ (ωR − ωL)/b`` [rad/s] and 0 [m/s]
+        (no lateral slip at the axle midpoint, see the module notes); values
+        and first derivatives are exact (the second derivatives would need the
+        roll's third).
     """
     r, b = float(wheel_radius_m), float(track_m)
     v = (wheel_left + wheel_right) * (0.5 * r)
     yaw_rate = jets.cos(roll) * (wheel_right - wheel_left) * (r / b)
-    half_floor_track = (0.5 * b) / jets.cos(roll)
-    v_lateral = jets.Jet(-half_floor_track.d, -half_floor_track.dd, 0.0)
+    zero = np.zeros_like(np.asarray(v.v, dtype=float))
+    v_lateral = jets.Jet(zero, zero.copy(), 0.0)
     return v, yaw_rate, v_lateral
 
 
@@ -304,15 +398,15 @@ def from_samples(
             )
         signals = {k: _lowpass(x, dt, cutoff_hz) for k, x in signals.items()}
 
-    def jet(samples: np.ndarray) -> tuple[jets.Jet, CubicSpline]:
-        spline = CubicSpline(grid, samples)
-        return jets.Jet(samples, spline(grid, 1), spline(grid, 2)), spline
+    def jet(samples: np.ndarray) -> jets.Jet:
+        spline = _spline(grid, samples)
+        return jets.Jet(samples, spline(grid, 1), spline(grid, 2))
 
-    logged_roll, _ = jet(signals["roll"])
+    logged_roll = jet(signals["roll"])
     b = float(track_m)
     if strokes_logged:
-        logged_left, _ = jet(signals["sl"])
-        logged_right, _ = jet(signals["sr"])
+        logged_left = jet(signals["sl"])
+        logged_right = jet(signals["sr"])
         half = (logged_left - logged_right) * 0.5
         common = 0.5 * (signals["sl"] + signals["sr"])
         roll = jets.atan(half * (2.0 / b))
@@ -322,17 +416,15 @@ def from_samples(
         roll = logged_roll  # atan(tan θ) = θ: keep the logged samples exactly
     left, right = half, -half
 
-    wl, wl_s = jet(signals["wl"])
-    wr, wr_s = jet(signals["wr"])
+    wl = jet(signals["wl"])
+    wr = jet(signals["wr"])
     v, yaw_rate, v_lat = drive_rates(roll, wl, wr, wheel_radius_m, b)
-    wl_angle = wl_s.antiderivative()
-    wr_angle = wr_s.antiderivative()
-    yaw = CubicSpline(grid, yaw_rate.v).antiderivative()(grid)
+    yaw = _integral(grid, yaw_rate.v)
     # Position of the origin: integrate its world velocity with the spline
-    # antiderivative (exact for the piecewise-cubic interpolant).
+    # antiderivative.
     cos_yaw, sin_yaw = np.cos(yaw), np.sin(yaw)
-    vx = CubicSpline(grid, v.v * cos_yaw - v_lat.v * sin_yaw).antiderivative()
-    vy = CubicSpline(grid, v.v * sin_yaw + v_lat.v * cos_yaw).antiderivative()
+    x_m = _integral(grid, v.v * cos_yaw - v_lat.v * sin_yaw)
+    y_m = _integral(grid, v.v * sin_yaw + v_lat.v * cos_yaw)
 
     return Trajectory(
         time_s=grid,
@@ -341,8 +433,8 @@ def from_samples(
         roll_rad=np.asarray(roll.v, float),
         roll_rate_rad_s=np.asarray(roll.d, float),
         roll_acc_rad_s2=np.asarray(roll.dd, float),
-        wheel_left_rad=wl_angle(grid),
-        wheel_right_rad=wr_angle(grid),
+        wheel_left_rad=_integral(grid, signals["wl"]),
+        wheel_right_rad=_integral(grid, signals["wr"]),
         wheel_left_rad_s=wl.v,
         wheel_right_rad_s=wr.v,
         wheel_left_rad_s2=wl.d,
@@ -352,8 +444,8 @@ def from_samples(
         yaw_rad=yaw,
         yaw_rate_rad_s=np.asarray(yaw_rate.v, float),
         yaw_acc_rad_s2=np.asarray(yaw_rate.d, float),
-        x_m=vx(grid),
-        y_m=vy(grid),
+        x_m=x_m,
+        y_m=y_m,
         v_lateral_m_s=np.asarray(v_lat.v, float),
         v_lateral_rate_m_s2=np.asarray(v_lat.d, float),
         actuator_left_m=np.asarray(left.v, float),

@@ -40,8 +40,8 @@ splines are global: a chunk keeps the samples ``[a, b)`` but is computed on
 itself, so whatever it derives (strokes, drive rates, new fields) follows
 exactly. The overlap (:func:`overlap_samples`) is the length after which the
 filter's impulse response stays below :data:`EDGE_DECAY` (1e-17) of its peak,
-plus :data:`SPLINE_EDGE_SAMPLES` for the not-a-knot spline ends (their
-influence decays by 2 - sqrt(3) = 0.27 per knot: 1e-17 after 30 knots). At the
+plus :data:`SPLINE_EDGE_SAMPLES` for the not-a-knot spline ends (the quintic
+spline's end influence decays by 0.43 per knot: 1e-17 after 47 knots). At the
 default 5 Hz cutoff and 1 kHz that is 3293 + 64 = 3357 samples (3.36 s); the
 slowest pole pair of the 4th-order filter has radius 0.98805 per sample,
 i.e. a decay time of 83 ms. A chunk cut that much inside the log differs from
@@ -104,7 +104,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import signal
 
 from . import cutoff
 from . import events as events_mod
@@ -150,11 +149,13 @@ DEFAULT_CHUNK_SAMPLES = 2**16
 #: below it the CLI keeps the in-memory path, the one notebooks use.
 LONG_LOG_SAMPLES = 300_000
 
-#: Relative level below which the filter's edge transient counts as decayed.
-EDGE_DECAY = 1e-17
+#: Relative level below which the filter's edge transient counts as decayed
+#: (the kinematics' own, which also sets the filter's end extension).
+EDGE_DECAY = kinematics.FILTER_DECAY
 
-#: Samples added to the overlap for the cubic splines' end conditions: their
-#: influence decays by 2 - sqrt(3) per knot, below EDGE_DECAY after 30 knots.
+#: Samples added to the overlap for the quintic splines' end conditions: their
+#: influence decays by 0.4306 per knot (the larger root of the quintic
+#: B-spline's interpolation recurrence), below EDGE_DECAY after 47 knots.
 SPLINE_EDGE_SAMPLES = 64
 
 
@@ -219,16 +220,7 @@ def overlap_samples(dt_s: float, cutoff_hz: float | None) -> int:
     """
     if cutoff_hz is None or not (math.isfinite(cutoff_hz) and 0 < cutoff_hz < 0.5 / dt_s):
         return SPLINE_EDGE_SAMPLES
-    sos = signal.butter(kinematics.FILTER_ORDER, cutoff_hz, btype="low", fs=1.0 / dt_s, output="sos")
-    radius = float(np.max(np.abs(signal.sos2zpk(sos)[1])))
-    # Twice the pure pole decay length covers the residues and the polynomial
-    # growth of the cascade's response.
-    length = int(2 * math.log(EDGE_DECAY) / math.log(radius)) + 64
-    impulse = np.zeros(length)
-    impulse[0] = 1.0
-    h = np.abs(signal.sosfilt(sos, impulse))
-    above = np.flatnonzero(h > EDGE_DECAY * h.max())
-    return int(above[-1]) + 1 + SPLINE_EDGE_SAMPLES
+    return kinematics.filter_decay_samples(dt_s, cutoff_hz) + SPLINE_EDGE_SAMPLES
 
 
 # --- reading ---------------------------------------------------------------

@@ -22,7 +22,11 @@ front contacts, the lowest points of the wheels, are the body points
 ``(0, ±b/2, −s)``: in the robot frame ``(0, ±b/(2 cos θ), 0)`` with
 ``s = ±(b/2) tan θ``. The rear contact is the body point ``(x_rear, 0, 0)``.
 The frame's origin moves with the forward speed ``v``, the lateral speed
-``v_lat`` and the yaw rate ``ψ'`` of :mod:`zmp_analysis.kinematics`.
+``v_lat`` and the yaw rate ``ψ'`` of :mod:`zmp_analysis.kinematics`. There
+``v_lat = 0``: the axle midpoint does not slip sideways, and as the body leans
+and the track on the floor widens to ``b/cos θ`` both wheels slip sideways
+equally and oppositely, so a log and its mirror image give mirror-image
+results. The exudyn replay imposes the same condition.
 
 Forces. With three contacts the normal forces are statically determinate:
 ``Σ fz = F_z``, ``Σ y fz = M_Ox``, ``−Σ x fz = M_Oy``. The omni wheel transmits
@@ -33,8 +37,9 @@ sum over both front wheels (``fy_front_N``). Its split does not change the
 motion or the floor reaction, but it does change the leg forces: a lateral force
 f on a wheel adds ``−sin θ · f`` to that ball screw's axial force (the screw
 tilts with the body). The leg forces below use the even split, ``fy_front/2``
-on each wheel, the one choice that treats left and right turns alike; putting
-all of it on one wheel would change τ_id by ``(b/2) sin θ · fy_front``.
+on each wheel, the split that matches the symmetric slip of the kinematics and
+treats left and right alike; putting all of it on one wheel would change τ_id
+by ``(b/2) sin θ · fy_front``.
 
 Actuators. Each leg with its wheel is a subsystem on which the upper body acts
 through the ball-screw (prismatic) joint. Its momentum balance gives the joint

@@ -38,15 +38,30 @@ Drive and contacts
   body's roll is a result: ``tan θ = (s_L − s_R)/b``.
 * Wheels: ``MarkerBodiesRelativeRotationCoordinate`` (leg → wheel, axis y)
   with ``velocityLevel=True``; the offset is the prescribed spin rate.
-* Front contacts: ``ObjectJointRollingDisc`` (no slip). The left wheel
-  constrains lateral, longitudinal and normal motion, the right wheel only
-  longitudinal and normal: a second lateral constraint on the same rigid
-  body would be redundant (and, while the body leans and the track on the
-  floor widens by ``b (1/cos θ − 1)``, contradictory). The left contact
-  therefore stays in place laterally and the right wheel takes up the change.
-  The lateral floor force of the front axle is reported on the left wheel
-  (``fy_right_N`` is zero) and as the sum ``fy_front_N``; only the sum is
-  determined by the rigid-body model.
+* Front contacts: ``ObjectJointRollingDisc`` on each wheel with
+  ``constrainedAxes=[0, 1, 1]``: no longitudinal slip and the normal contact
+  (exudyn writes all three conditions at velocity level, for the disc's
+  material point at its contact: ``[lateral, longitudinal, normal]``
+  components of its velocity). The wheels are free sideways.
+* Lateral: one no-slip condition for the whole axle, at its midpoint. Two
+  lateral conditions on the common axle would be redundant (and, while the
+  body leans and the track on the floor widens by ``b (1/cos θ − 1)``,
+  contradictory); one at a wheel would make that wheel's contact stay put and
+  the other wheel take up the whole change, so that a log and its mirror
+  image would not give mirror-image results. Instead, a third
+  ``ObjectJointRollingDisc`` with ``constrainedAxes=[1, 0, 0]`` has its disc
+  fixed on the upper body at the midpoint of the hubs, with the wheels'
+  radius and axis. That point stays fixed on the body because the strokes are
+  antisymmetric, and the disc's contact is the midpoint of the two wheel
+  contacts (for parallel discs of equal radius the contacts are the hubs
+  shifted by the same vector), i.e. the robot-frame origin. The condition
+  is that the upper body's material point there has no lateral velocity, the
+  ``v_lat = 0`` of :mod:`zmp_analysis.kinematics`; both wheels then slip
+  sideways equally and oppositely. This joint carries the front axle's whole
+  lateral floor force, applied to the upper body at the origin (where a
+  lateral force has no roll or yaw arm about the origin, as at the contacts).
+  Only that sum, ``fy_front_N``, is determined by the rigid-body model; it is
+  reported split evenly, ``fy_left_N = fy_right_N = fy_front_N / 2``.
 * Rear omni wheel: a joint between the ground (marker 0) and the upper-body
   point ``(x_rear, 0, 0)`` constraining only the global z translation; it
   transmits no tangential force. ``ObjectJointSpherical`` with
@@ -63,10 +78,10 @@ longitudinal, normal]``, force on the wheel) and ``Position`` (contact point),
 the rear joint's ``Force`` (global axes, force on its marker 0, the ground,
 hence negated for the robot), the stroke drives' connector forces (the
 ball-screw axial forces), the prismatic joints' ``ForceLocal`` and the upper
-body's rotation, which gives the heading and the roll. The robot frame's
-origin is the midpoint of the two front contact points. The screw forces are
-re-expressed for the even split of the front lateral force (see
-:meth:`ReplayModel._result`).
+body's rotation, which gives the heading and the roll, and the axle's
+lateral joint ``ForceLocal``. The robot frame's origin is the midpoint of the
+two front contact points. The screw forces are re-expressed for the even split
+of the front lateral force (see :meth:`ReplayModel._result`).
 
 Solver settings and why (see :class:`ReplaySettings` for each value)
 --------------------------------------------------------------------
@@ -81,8 +96,8 @@ Solver settings and why (see :class:`ReplaySettings` for each value)
   1e-12.
 * Fixed step equal to the trajectory step, no adaptive step: the drive
   offsets are defined only on the sample grid.
-* Dense linear solver: the system is small (35 coordinates, 35
-  multipliers), Eigen's sparse LU was only about 5 % faster in interleaved
+* Dense linear solver: the system is small (35 coordinates, 41 algebraic
+  variables), Eigen's sparse LU was only about 5 % faster in interleaved
   runs, and exudyn adds the initial velocities' terms to the initial
   accelerations only in dense mode.
 * No solution file, no rendering, no console output, one thread.
@@ -92,8 +107,10 @@ converges linearly, so a moving step takes about 6-7 iterations; each
 evaluates all joints and drives. exudyn's own timers put 40 % of the solver
 time in the constraint reaction terms, 15 % in the constraint residuals and
 16 % in the Newton increments; the pre-step drive is 5 %. The five-body model
-has 35 coordinates and 35 constraint equations (the four-body model before it:
-28 and 28) and costs about 1.4 times as much per step. Full Newton, other
+has 35 coordinates and 35 active constraint equations (41 algebraic variables:
+the six of the rolling discs' and the rear joint's free axes are held at zero)
+and costs about 1.4 times as much per step as the four-body model before it
+(28 and 28). Full Newton, other
 contractivity settings, sparse LU and index-2 variants do not change that
 materially (see ``benchmarks/RESULTS_replay.md``).
 
@@ -252,8 +269,8 @@ class ReplaySettings:
     max_modified_newton_iterations : int
         Modified-Newton iterations allowed before the Jacobian is refreshed.
     linear_solver : {"dense", "sparse"}
-        exudyn's dense LU or Eigen's SparseLU for the 62-unknown iteration
-        matrix. Interleaved timings on the 4 s turn of the turning log showed
+        exudyn's dense LU or Eigen's SparseLU for the iteration matrix (35
+        coordinates and 41 algebraic variables). Interleaved timings on the 4 s turn of the turning log showed
         no difference beyond the machine's noise (median time ratio
         sparse/dense 1.03), and only the dense mode adds the initial
         velocities' terms to exudyn's initial accelerations, so dense it is.
@@ -457,7 +474,8 @@ class ReplayModel:
         Connector object index of the ``stroke_left``, ``stroke_right``,
         ``wheel_left`` and ``wheel_right`` drives.
     contacts : dict of str to int
-        Joint object index of the ``left``, ``right`` and ``rear`` contacts.
+        Joint object index of the ``left``, ``right`` and ``rear`` contacts and
+        of the ``axle`` lateral condition.
     sensors : dict of str to int
         Sensor index by name.
     sensor_data : dict of str to ndarray
@@ -616,12 +634,13 @@ class ReplayModel:
         w2 = np.cross(axle, ez)
         w2 /= np.linalg.norm(w2, axis=1, keepdims=True)
         w_lat = np.cross(ez, w2)
+        wheel_lateral = {}
         for side in ("left", "right"):
             f = data[f"force_{side}"][:, 1:4]  # [lateral, longitudinal, normal] on the wheel
             f_robot = to_robot(f[:, [0]] * w_lat + f[:, [1]] * w2 + f[:, [2]] * ez)
             out[f"fz_{side}_N"] = f[:, 2]
             out[f"fx_{side}_N"] = f_robot[:, 0]
-            out[f"fy_{side}_N"] = f_robot[:, 1]
+            wheel_lateral[side] = f_robot[:, 1]  # zero: the wheel discs leave the lateral free
             p = to_robot(contact[side], points=True)
             out[f"contact_{side}_x_m"] = p[:, 0]
             out[f"contact_{side}_y_m"] = p[:, 1]
@@ -630,18 +649,24 @@ class ReplayModel:
         p = to_robot(data["contact_rear"][:, 1:4], points=True)
         out["contact_rear_x_m"] = p[:, 0]
         out["contact_rear_y_m"] = p[:, 1]
-        out["fy_front_N"] = out["fy_left_N"] + out["fy_right_N"]
+        # The axle's lateral condition: the floor's lateral force on the upper
+        # body at the origin. Only this sum is determined by the rigid model;
+        # it is reported split evenly over the wheels.
+        f_axle = data["force_axle"][:, 1:4]
+        out["fy_front_N"] = to_robot(f_axle[:, [0]] * w_lat)[:, 1] + wheel_lateral["left"] + wheel_lateral["right"]
+        even = 0.5 * out["fy_front_N"]
+        out["fy_left_N"] = even
+        out["fy_right_N"] = even.copy()
         # Ball screws. The stroke drive's connector force is the constraint
         # force along the stroke coordinate taken from the leg; its negative
         # is the axial force, positive pushing the leg down and the body up.
         # The prismatic joint's ForceLocal is the rest of the force between
-        # upper body and leg. Both follow from the constraint choice that puts the whole
-        # front lateral force on the left wheel; they are re-expressed for the
-        # even split (fy_front/2 per wheel, see newton_euler): moving a
-        # lateral force df onto a wheel changes the force of the body on its
-        # leg by -df and the axial force by -e·df, e = R e_z the screw axis.
+        # upper body and leg. In the model the lateral floor force acts on the
+        # upper body; both are re-expressed for the even split (fy_front/2 on
+        # each wheel, as in newton_euler): moving a lateral force df onto a
+        # wheel changes the force of the body on its leg by -df and the axial
+        # force by -e·df, e = R e_z the screw axis.
         sin_t, cos_t = np.sin(roll), np.cos(roll)
-        even = 0.5 * out["fy_front_N"]
         for side in ("left", "right"):
             axial = -data[f"stroke_{side}"][:, 1]
             # ForceLocal: joint-frame components (_SCREW_FRAME in the body) of
@@ -649,7 +674,7 @@ class ReplayModel:
             local_f = -data[f"screw_{side}"][:, 1:4] @ _SCREW_FRAME.T
             joint_perp = np.einsum("nij,nj->ni", rot, local_f)
             joint = to_robot(joint_perp) - axial[:, None] * np.stack([np.zeros(n), -sin_t, cos_t], axis=1)
-            df = even - out[f"fy_{side}_N"]
+            df = even - wheel_lateral[side]
             out[f"actuator_force_{side}_N"] = axial - sin_t * df
             out[f"joint_{side}_fx_N"] = joint[:, 0]
             out[f"joint_{side}_fy_N"] = joint[:, 1] - df
@@ -770,9 +795,10 @@ def build_model(
         Attach the part meshes to the bodies as exudyn graphics data (only
         needed for rendering; costs time for fine meshes).
     diagnostics : bool, default False
-        Also record the upper body's angular velocity (``upper_angular_velocity``)
-        and the velocity of its nominal origin (``origin_velocity``), for
-        checking the drive.
+        Also record the upper body's angular velocity (``upper_angular_velocity``),
+        the velocity of its nominal origin (``origin_velocity``) and the contact
+        point of the axle's lateral condition (``contact_axle``), for checking
+        the drive and the constraints.
     gravity_m_s2 : float
         Gravitational acceleration [m/s^2], acting along −z.
 
@@ -963,16 +989,34 @@ def build_model(
                 velocityLevel=True,
             )
         )
+        # Rolling without longitudinal slip, and the normal contact; the
+        # lateral condition is the axle's (below), not the wheel's.
         contacts[side] = mbs.AddObject(
             ObjectJointRollingDisc(
                 name=f"contact_{side}",
                 markerNumbers=[m_ground, rigid_marker(wheel, hub)],
-                constrainedAxes=[1, 1, 1] if side == "left" else [0, 1, 1],
+                constrainedAxes=[0, 1, 1],
                 discRadius=r,
                 discAxis=[0.0, 1.0, 0.0],
                 planeNormal=[0.0, 0.0, 1.0],
             )
         )
+    # No lateral slip at the axle midpoint: a disc of the wheels' radius and
+    # axis fixed on the upper body at the midpoint of the hubs (fixed on the
+    # body, as the strokes are antisymmetric) touches the floor at the midpoint
+    # of the two wheel contacts, the robot-frame origin; the joint constrains
+    # only the lateral velocity of the body's material point there.
+    hub_mid = 0.5 * (hubs["left"] + hubs["right"])
+    contacts["axle"] = mbs.AddObject(
+        ObjectJointRollingDisc(
+            name="contact_axle_lateral",
+            markerNumbers=[m_ground, rigid_marker("upper", hub_mid)],
+            constrainedAxes=[1, 0, 0],
+            discRadius=r,
+            discAxis=[0.0, 1.0, 0.0],
+            planeNormal=[0.0, 0.0, 1.0],
+        )
+    )
     rear_point = np.array([x_rear, 0.0, 0.0])
     # Only the global z translation: a spherical joint with one constrained
     # axis on position markers. It constrains the same as ObjectJointGeneric
@@ -1011,6 +1055,7 @@ def build_model(
         "force_rear": object_sensor(contacts["rear"], ovt.Force),
         "contact_rear": body_sensor("upper", rear_point, ovt.Position),
         "upper_rotation": body_sensor("upper", ref_points["upper"], ovt.RotationMatrix),
+        "force_axle": object_sensor(contacts["axle"], ovt.ForceLocal),
     }
     for side in ("left", "right"):
         sensors[f"force_{side}"] = object_sensor(contacts[side], ovt.ForceLocal)
@@ -1020,6 +1065,7 @@ def build_model(
     if diagnostics:
         sensors["upper_angular_velocity"] = body_sensor("upper", ref_points["upper"], ovt.AngularVelocity)
         sensors["origin_velocity"] = body_sensor("upper", np.zeros(3), ovt.Velocity)
+        sensors["contact_axle"] = object_sensor(contacts["axle"], ovt.Position)
 
     mbs.Assemble()
     offsets = {name: values.tolist() for name, values in drive.items()}
@@ -1061,8 +1107,7 @@ def replay(traj, robot, settings: ReplaySettings | None = None, progress=None) -
         ``time_s`` [s]; normal forces ``fz_left_N``, ``fz_right_N``,
         ``fz_rear_N`` (positive pushing up); friction forces ``fx_left_N``,
         ``fy_left_N``, ``fx_right_N``, ``fy_right_N`` (the axle's lateral force
-        is carried by the left wheel, see the module notes) and their lateral
-        sum ``fy_front_N``; contact points ``contact_{left,right,rear}_{x,y}_m``
+        ``fy_front_N`` split evenly, see the module notes) and ``fy_front_N``; contact points ``contact_{left,right,rear}_{x,y}_m``
         [m]; the ball-screw axial forces ``actuator_force_left_N``,
         ``actuator_force_right_N`` [N] (positive pushing the body up, even
         lateral split), ``tau_id_Nm`` = (b/2)(F_L − F_R) [N m] (paper Eq. 1),
