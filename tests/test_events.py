@@ -388,7 +388,8 @@ def test_summary_fields():
     assert s["min_margin_m"] == pytest.approx(0.12)
     assert s["max_overshoot_m"] == pytest.approx(0.028, abs=1e-12)
     assert s["steady_zmp_y_max_abs_m"] == pytest.approx(0.002, abs=1e-12)
-    assert s["flag_counts"] == {"overshoot": 2, "steady_band": 0, "margin": 0, "lift_off": 0, "roll_residual": 0}
+    assert s["flag_counts"] == {"overshoot": 2, "steady_band": 0, "margin": 0, "lift_off": 0, "filtered_content": 0,
+                                "roll_residual": 0}
     assert s["metadata"]["note"] == "x & y"
     for w in s["steady_windows"]:
         assert {"start_s", "end_s", "zmp_y_max_abs_m"} <= set(w)

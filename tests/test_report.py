@@ -4,7 +4,6 @@ import base64
 import html
 import json
 import re
-import time
 
 import numpy as np
 import pandas as pd
@@ -79,8 +78,8 @@ def test_report_html_is_self_contained(turning, written):
     assert "<script" not in text.lower() and "<link" not in text.lower() and "@import" not in text
     # Every src is an embedded PNG, identical to the file written beside it.
     srcs = re.findall(r'src="([^"]*)"', text)
-    assert len(srcs) == 4
-    for src, name in zip(srcs, ("zmp.png", "forces.png", "roll.png", "support.png")):
+    assert len(srcs) == 5
+    for src, name in zip(srcs, ("zmp.png", "forces.png", "roll.png", "support.png", "spectrum.png")):
         assert src.startswith("data:image/png;base64,")
         data = base64.b64decode(src.split(",", 1)[1], validate=True)
         assert data[:8] == b"\x89PNG\r\n\x1a\n"
@@ -194,15 +193,25 @@ def test_decimate_keeps_extremes():
     assert td[0] == t[0] and td[-1] == t[-1]
 
 
-def test_report_speed_full_length_log(tmp_path):
+def test_full_length_report_draws_decimated_curves(tmp_path, monkeypatch):
+    # A 12k-sample log must not be plotted sample by sample (several seconds of
+    # rendering more): every curve handed to matplotlib has at most
+    # MAX_PLOT_POINTS + 2 points (the bucket minima and maxima and both ends).
     from pathlib import Path
 
+    from matplotlib.axes import Axes
+
+    from zmp_analysis.report import MAX_PLOT_POINTS
+
+    sizes = []
+    original = Axes.plot
+
+    def plot(self, *args, **kwargs):
+        sizes.extend(np.size(a) for a in args if isinstance(a, (np.ndarray, list)))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(Axes, "plot", plot)
     path = Path(__file__).resolve().parents[1] / "logs" / "turning_default.csv"
     analysis = analyze(path, solver="newton-euler")
-    events = find_events(analysis)
-    start = time.perf_counter()
-    write_report(analysis, events, tmp_path)
-    elapsed = time.perf_counter() - start
-    # About 1 s on an idle 2-core machine for 12k samples; 5 s leaves room for
-    # a loaded machine but catches plotting every sample (several seconds more).
-    assert elapsed < 5.0
+    write_report(analysis, find_events(analysis), tmp_path)
+    assert sizes and max(sizes) <= MAX_PLOT_POINTS + 2

@@ -186,7 +186,7 @@ class FilterCheck:
         Winter's residual curve (empty unless ``method == "winter-residual"``).
     residual_intercept_rad : float
         Intercept of the line fitted to its upper half (the noise RMS estimate).
-    candidate_max_hz : float
+    auto_max_hz : float
         Highest cutoff the choice considered [Hz].
     weight_N : float
         Mg of the robot [N] (the scale from moments to ZMP movement).
@@ -206,7 +206,7 @@ class FilterCheck:
     residual_cutoffs_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
     residual_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
     residual_intercept_rad: float = math.nan
-    candidate_max_hz: float = math.nan
+    auto_max_hz: float = math.nan
     weight_N: float = math.nan
 
     def to_dict(self) -> dict:
@@ -227,7 +227,7 @@ class FilterCheck:
             "dominant_hz": num(self.dominant_hz),
             "keep_cutoff_hz": num(self.keep_cutoff_hz),
             "residual_intercept_rad": num(self.residual_intercept_rad),
-            "candidate_max_hz": num(self.candidate_max_hz),
+            "auto_max_hz": num(self.auto_max_hz),
         }
 
 
@@ -348,7 +348,7 @@ def max_gap_for(cutoff_hz: float) -> float:
     return 0.5 / float(cutoff_hz)
 
 
-def candidate_max_hz(sample_rate_hz: float, max_step_s: float | None = None) -> float:
+def auto_max_hz(sample_rate_hz: float, max_step_s: float | None = None) -> float:
     """Highest cutoff the automatic choice may return for a grid and a log's largest step [Hz]."""
     top = min(AUTO_MAX_HZ, AUTO_MAX_NYQUIST_FRACTION * 0.5 * sample_rate_hz)
     if max_step_s is not None and max_step_s > 0:
@@ -440,7 +440,7 @@ def assess(log, robot, cutoff_hz, grid_rate_hz: float | None = None) -> FilterCh
         Gives the track (for the roll from the strokes) and J, M, h.
     cutoff_hz : float, None or "auto"
         A given cutoff [Hz], no filter, or the choice by Winter's residual
-        analysis between :data:`AUTO_MIN_HZ` and :func:`candidate_max_hz`.
+        analysis between :data:`AUTO_MIN_HZ` and :func:`auto_max_hz`.
     grid_rate_hz : float, optional
         Rate of the replay's grid when it is not the log's own [Hz]; the
         automatic cutoff stays below its Nyquist frequency too.
@@ -458,7 +458,7 @@ def assess(log, robot, cutoff_hz, grid_rate_hz: float | None = None) -> FilterCh
     mg = mass * GRAVITY_M_S2
     zmp_per_rad = (inertia * (_TWO_PI * spec.frequency_hz) ** 2 + h * mg) / mg
     rate = spec.sample_rate_hz if grid_rate_hz is None else min(spec.sample_rate_hz, float(grid_rate_hz))
-    top = candidate_max_hz(rate, float(np.max(np.diff(t))))
+    top = auto_max_hz(rate, float(np.max(np.diff(t))))
     residual_f = residual_r = np.zeros(0)
     intercept = math.nan
     if isinstance(cutoff_hz, str):
@@ -494,7 +494,7 @@ def assess(log, robot, cutoff_hz, grid_rate_hz: float | None = None) -> FilterCh
         residual_cutoffs_hz=residual_f,
         residual_rad=residual_r,
         residual_intercept_rad=intercept,
-        candidate_max_hz=top,
+        auto_max_hz=top,
         weight_N=mg,
     )
 

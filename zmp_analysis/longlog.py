@@ -1033,6 +1033,8 @@ def iter_timeseries(source, robot: Robot, options: pipeline.AnalysisOptions | No
     source : LogStream, LogData or path
     robot : Robot
     options : AnalysisOptions, optional
+        With ``cutoff_hz="auto"`` the cutoff is chosen from the whole log
+        first (:func:`filter_check`).
     chunk_samples : int
     progress : callable, optional
         Called with the fraction of samples done (0..1).
@@ -1046,6 +1048,8 @@ def iter_timeseries(source, robot: Robot, options: pipeline.AnalysisOptions | No
     """
     source = open_log(source)
     options = options or pipeline.AnalysisOptions()
+    if options.cutoff_hz == cutoff.AUTO:
+        options = replace(options, cutoff_hz=filter_check(source, robot, options).cutoff_hz)
     warmup = _warmup_steps(options)
     timing = timing if timing is not None else {}
     timing.setdefault("solve_seconds", 0.0)
