@@ -132,7 +132,7 @@ def _cmd_analyze(argv) -> int:
     p = _Parser(
         prog="zmp-analyze",
         description="Replay logs and write ZMP reports.",
-        epilog="other commands: zmp-analyze {batch,simulate,design,model} --help",
+        epilog="other commands: zmp-analyze {batch,simulate,design,model,paper} --help",
     )
     p.add_argument("logs", nargs="+", metavar="LOG", help="log CSV file(s)")
     _add_analysis_options(p)
