@@ -733,7 +733,9 @@ def simulate_core(scenario: str, options: SimulationOptions | None = None, plant
     t_half = np.arange(2 * n_steps + 1) * (0.5 * h)
     Q, R, TR = grid_inputs(t_half)
     y0 = (opts.initial_roll_rad, 0.0, 0.0)
-    th, om, x, stuck, sgn, events = _integrate(model, (Q, R, TR), grid_inputs, n_steps, n_sub, h, y0, opts.fall_limit_rad)
+    th, om, x, stuck, sgn, events = _integrate(
+        model, (Q, R, TR), grid_inputs, n_steps, n_sub, h, y0, opts.fall_limit_rad
+    )
 
     time_s = np.arange(n_log_intervals + 1) * period
     v, w, force, ref, ref_angle = scenario_inputs(scenario, opts, time_s)
