@@ -243,16 +243,16 @@ class ReplaySettings:
         0.5 damps the step-to-step oscillation of the constraint forces of the
         kinematically driven index-3 system within a few steps while keeping
         second-order accuracy. On the bundled 12 s turning log against the
-        Newton–Euler path the lateral ZMP differs by 2.3e-6 m at exudyn's
-        default 0.9, 6.4e-7 m at 0.5 (4.5e-7 m at 0.3); with exudyn's default
-        tolerances as well, by 1.4e-4 m.
+        Newton–Euler path the lateral ZMP differs by 7e-8 m at exudyn's
+        default 0.9, 3.3e-8 m at 0.5 (5e-8 m at 0.3); with exudyn's default
+        tolerances as well, by 4.5e-4 m.
     newton_relative_tolerance : float
         Newton relative tolerance on the residual (relative to the residual
         at the start of the step, ~260 N here). The contact forces are Newton
         unknowns (Lagrange multipliers), so the tolerance sets their noise:
         steady-turn ZMP error 1.4e-5 m at 1e-8, 8e-8 m at 1e-10, 2e-9 m at
-        1e-12. 1e-11 costs 4 % more iterations and brings the turning log
-        from 6.4e-7 m to 5.5e-8 m of the Newton–Euler path.
+        1e-12. On the turning log 1e-11 costs 6 % more iterations and does
+        not bring it closer to the Newton–Euler path (3.3e-8 m either way).
     newton_absolute_tolerance : float
         Newton absolute tolerance, for steps whose residual is already tiny
         (e.g. standing still).
