@@ -28,10 +28,12 @@ bit-identical samples and the metadata in the same order.
 
 from __future__ import annotations
 
+import codecs
 import csv
 import math
 import os
 import re
+import stat
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -56,6 +58,9 @@ __all__ = [
     "MAX_ABS_WHEEL_RATE_RAD_S",
     "MIN_MEDIAN_TIME_STEP_S",
     "MAX_TIME_STEP_S",
+    "SNIFF_BYTES",
+    "MAX_LINE_BYTES",
+    "MAX_METADATA_CHARS",
     "read_log",
     "write_log",
 ]
@@ -184,6 +189,29 @@ MIN_MEDIAN_TIME_STEP_S = 1e-5
 #: the filter needs anyway) never has such a step; a gap in a log does. The CLI
 #: uses ``0.5 / cutoff_hz`` for the cutoff it is given.
 MAX_TIME_STEP_S = 0.1
+
+
+#: Bytes read first, before the rest of a file [B]. A NUL byte, a byte that is not
+#: UTF-8 or a line longer than :data:`MAX_LINE_BYTES` anywhere in the file refuses
+#: it as soon as the block holding it is read; this first block is small so that
+#: an image, an archive or a disk dump is refused after 64 kB, whatever its size.
+SNIFF_BYTES = 64 * 1024
+
+#: Longest line of a log [B], without its line break. A data row of the eight
+#: canonical columns written with repr() is at most ~200 bytes and a metadata line
+#: at most :data:`MAX_METADATA_CHARS` characters (4 bytes each in UTF-8, 16 kB),
+#: so 1 MiB is over 60 times the longest legitimate line. A file without a line
+#: break in 1 MiB is not a CSV log (a binary blob, one huge pasted value), and
+#: refusing it there keeps the memory of a read bounded by the file's lines,
+#: not by one line of unbounded length.
+MAX_LINE_BYTES = 2**20
+
+#: Longest metadata key or value [characters]. Metadata is provenance (robot,
+#: scenario, operator, a note of a few sentences: tens to hundreds of
+#: characters); every value is copied into the report page and summary.json.
+#: A longer value is a pasted file or a corrupt line and is refused rather than
+#: cut, like any other bad input: a cut value would read as if complete.
+MAX_METADATA_CHARS = 4096
 
 
 @dataclass(frozen=True)
@@ -641,19 +669,142 @@ def _file_error(exc: OSError, label: str) -> LogFormatError:
     return _error(label, f"cannot read file: {exc.strerror or exc}")
 
 
-def _read_text(path: Path, label: str) -> str:
+_FILE_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+               (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
+
+
+def _nonblocking(path, flags):
+    # Opening a FIFO without O_NONBLOCK waits for a writer, possibly for ever.
+    return os.open(path, flags | os.O_NONBLOCK)
+
+
+def _open_log(path, label: str):
+    """The log file opened for binary reading; one-line error unless it is a regular file.
+
+    A device or a pipe is refused before anything is read: ``/dev/zero`` has no
+    end, a pipe can be read only once (a long log is read twice) and a FIFO
+    without a writer would block.
+    """
     try:
-        data = path.read_bytes()
+        fh = open(path, "rb", opener=_nonblocking)
     except (FileNotFoundError, IsADirectoryError) as exc:
         raise _file_error(exc, label) from None
     except OSError as exc:
         raise _file_error(exc, label) from exc
-    if not data.strip():
+    try:
+        mode = os.fstat(fh.fileno()).st_mode
+        if not stat.S_ISREG(mode):
+            kind = next((name for test, name in _FILE_KINDS if test(mode)), "not a plain file")
+            raise _error(label, f"not a regular file ({kind}), not a log file: save the log "
+                         "to a file first")
+        os.set_blocking(fh.fileno(), True)
+    except BaseException:
+        fh.close()
+        raise
+    return fh
+
+
+class _ByteCheck:
+    """Bytes of a file, fed in order, checked for what cannot be in a log.
+
+    Refuses the first of: a NUL byte, a byte that is not UTF-8, a line longer
+    than :data:`MAX_LINE_BYTES` (line breaks LF, CR). The first offending byte
+    of the file is reported whatever the blocks it is fed in, so both readers
+    give the same message. :meth:`feed` returns the block's text (UTF-8, a
+    leading BOM dropped; a character split between blocks comes with the next).
+    """
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.offset = 0  # bytes fed so far
+        self.lines = 0  # LF seen so far
+        self.nonblank = False  # any byte other than ASCII whitespace
+        self._line_start = 0  # offset of the current line's first byte
+        self._decoder = codecs.getincrementaldecoder("utf-8")()
+
+    def feed(self, data: bytes, final: bool = False) -> str:
+        off, n, line = self.offset, len(data), self.lines + 1
+        errors = []  # (offset in the file, error)
+        nul = data.find(b"\x00")
+        if nul >= 0:
+            errors.append((off + nul, _nul_error(data, self.label, off, line)))
+        pending = self._decoder.getstate()[0]
+        try:
+            text = self._decoder.decode(data, final)
+        except UnicodeDecodeError:
+            # The first undecodable byte of the pending bytes and this block (a
+            # character cut off at the end is one only when final).
+            both = pending + data
+            try:
+                str(both, "utf-8")
+            except UnicodeDecodeError as exc:
+                bad = exc.start
+            at = off - len(pending) + bad
+            errors.append((at, _bad_byte_error(self.label, both[bad], at,
+                                               line + data.count(b"\n", 0, max(0, at - off)))))
+            text = ""
+        long_at = self._long_line(data, off)
+        if long_at is not None:
+            errors.append((long_at, _error(
+                self.label, f"no line break within {MAX_LINE_BYTES} bytes from byte offset "
+                f"{long_at - MAX_LINE_BYTES}: not a CSV log (a line of a log is at most "
+                f"{MAX_LINE_BYTES} bytes)", line=line + data.count(b"\n", 0, long_at - off))))
+        if errors:
+            raise min(errors, key=lambda e: e[0])[1]
+        if off == 0 and data.startswith(b"\xef\xbb\xbf"):
+            text = text[1:]
+        if not self.nonblank and data.strip():
+            self.nonblank = True
+        self.offset += n
+        self.lines += data.count(b"\n")
+        return text
+
+    def _long_line(self, data: bytes, off: int) -> int | None:
+        """File offset of the first byte beyond :data:`MAX_LINE_BYTES` of a line, or None.
+
+        Each step looks for the last line break within ``MAX_LINE_BYTES + 1``
+        bytes of a line start, so a block costs a few searches, not one per
+        line. The start of the unfinished last line is carried to the next block.
+        """
+        pos = self._line_start  # no line break in [pos, off)
+        end = off + len(data)
+        while pos + MAX_LINE_BYTES < end:
+            lo, hi = max(pos, off) - off, pos + MAX_LINE_BYTES + 1 - off
+            k = data.rfind(b"\n", lo, hi)
+            k = max(k, data.rfind(b"\r", max(lo, k + 1), hi))
+            if k < 0:
+                return pos + MAX_LINE_BYTES
+            pos = off + k + 1
+        lo = max(pos, off) - off
+        k = data.rfind(b"\n", lo)
+        k = max(k, data.rfind(b"\r", max(lo, k + 1)))
+        self._line_start = off + k + 1 if k >= 0 else pos
+        return None
+
+
+#: Bytes read per block after the first :data:`SNIFF_BYTES`.
+_READ_BYTES = 4 * 2**20
+
+
+def _read_text(path: Path, label: str) -> str:
+    """The text of a log file, refused at the first block that shows it is not a log."""
+    check = _ByteCheck(label)
+    pieces = []
+    with _open_log(path, label) as fh:
+        size = SNIFF_BYTES
+        while True:
+            try:
+                data = fh.read(size)
+            except OSError as exc:
+                raise _file_error(exc, label) from exc
+            if not data:
+                break
+            pieces.append(check.feed(data))
+            size = _READ_BYTES
+    pieces.append(check.feed(b"", final=True))
+    if not check.nonblank:
         raise _error(label, "empty file")
-    error = _nul_error(data, label)
-    if error is not None:
-        raise error
-    return _decode(data, label)
+    return "".join(pieces)
 
 
 def _nul_error(data: bytes, label: str, offset: int = 0, line: int = 1) -> LogFormatError | None:
@@ -680,9 +831,14 @@ def _decode(data: bytes, label: str, offset: int = 0, line: int = 1) -> str:
         return str(memoryview(data)[start:], "utf-8")
     except UnicodeDecodeError as exc:
         bad = start + exc.start
-        raise _error(label, f"binary or non-UTF-8 file: invalid byte 0x{data[bad]:02x} "
-                     f"at byte offset {offset + bad}",
-                     line=line + data.count(b"\n", 0, bad)) from None
+        raise _bad_byte_error(label, data[bad], offset + bad,
+                              line + data.count(b"\n", 0, bad)) from None
+
+
+def _bad_byte_error(label: str, byte: int, offset: int, line: int) -> LogFormatError:
+    """The error for a byte that is not UTF-8 at file ``offset``, on ``line``."""
+    return _error(label, f"binary or non-UTF-8 file: invalid byte 0x{byte:02x} "
+                  f"at byte offset {offset}", line=line)
 
 
 def _strict_float(cell: str) -> bool:
@@ -732,16 +888,41 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
     Raises
     ------
     LogFormatError
-        Missing file, empty or binary file, malformed metadata or alias TOML, bad
-        header (unknown unit suffix, duplicate or missing required column), header
-        only, ragged row, non-numeric / NaN / inf cell, time not strictly
-        increasing, fewer than ``min_samples`` samples, and with ``limits`` a value
-        beyond them. One-line message naming the file, line, column and problem.
+        Missing file, not a regular file (a device, a pipe), empty or binary
+        file, a line longer than :data:`MAX_LINE_BYTES`, malformed metadata or a
+        metadata key or value longer than :data:`MAX_METADATA_CHARS`, malformed
+        alias TOML, bad header (unknown unit suffix, duplicate or missing required
+        column), header only, ragged row, non-numeric / NaN / inf cell, time not
+        strictly increasing, fewer than ``min_samples`` samples, with ``limits`` a
+        value beyond them, and a file too large for the memory left. One-line
+        message naming the file, line, column and problem. A binary file is
+        refused at the block holding its first NUL or non-UTF-8 byte (the first
+        :data:`SNIFF_BYTES`, then blocks of a few MB), not after reading it all.
     """
     _check_min_samples(min_samples)
     _check_limits_type(limits)
     label = os.fsdecode(path)
     alias_map = _load_aliases(aliases, label)
+    try:
+        return _read(label, alias_map, min_samples, limits)
+    except MemoryError:
+        raise _memory_error(label) from None
+
+
+def _memory_error(label: str, streamed: bool = False) -> LogFormatError:
+    """The one-line error for a log too large for the memory left."""
+    try:
+        size = f" ({os.path.getsize(label) / 1e6:.0f} MB)"
+    except OSError:
+        size = ""
+    hint = ("" if streamed else "; a long log is read in bounded memory by zmp_analysis.longlog "
+            "(zmp-analyze --chunk-samples N)")
+    return _error(label, f"not enough memory to read the log{size}{hint}")
+
+
+def _read(label: str, alias_map: dict[str, str], min_samples: int,
+          limits: PhysicalLimits | None) -> LogData:
+    """:func:`read_log` after its arguments are checked."""
     text = _read_text(Path(label), label)
     lines = _LINE_BREAK_RE.split(text)
 
@@ -778,10 +959,14 @@ def _parse_head(lines: list[str], label: str) -> tuple[dict[str, str], int, list
             if not sep or not key:
                 raise _error(label, f"metadata line must look like '# key: value', got {line!r}",
                              line=index + 1)
+            value = value.strip()
+            too_long = _too_long_metadata(key, value)
+            if too_long:
+                raise _error(label, too_long, line=index + 1)
             if key in metadata:
                 raise _error(label, f"duplicate metadata key {key!r} (first on line "
                              f"{metadata_line[key]})", line=index + 1)
-            metadata[key] = value.strip()
+            metadata[key] = value
             metadata_line[key] = index + 1
         elif line.strip():
             header_index = index
@@ -795,6 +980,17 @@ def _parse_head(lines: list[str], label: str) -> tuple[dict[str, str], int, list
         raise _error(label, f"malformed CSV header: {_csv_problem(exc)}", line=header_line,
                      where="header") from None
     return metadata, header_index, [name.strip() for name in header]
+
+
+def _too_long_metadata(key: str, value: str) -> str | None:
+    """The problem of a metadata key or value over :data:`MAX_METADATA_CHARS`, or None."""
+    if len(key) > MAX_METADATA_CHARS:
+        return (f"metadata key of {len(key)} characters ({key[:40]!r}...), longer than the "
+                f"{MAX_METADATA_CHARS} allowed")
+    if len(value) > MAX_METADATA_CHARS:
+        return (f"metadata {key!r}: value of {len(value)} characters, longer than the "
+                f"{MAX_METADATA_CHARS} allowed (a pasted file or a corrupt line?)")
+    return None
 
 
 def _data_lines(lines: list[str], start: int, first_line: int | None = None
@@ -947,6 +1143,9 @@ def _checked_metadata(metadata: Mapping, label: str) -> dict[str, str]:
                 raise _error(label, f"metadata {key!r} is not encodable as UTF-8") from None
         if value != value.strip():
             raise _error(label, f"metadata {key!r} value must not start or end with whitespace")
+        too_long = _too_long_metadata(key, value)
+        if too_long:
+            raise _error(label, too_long)
         result[key] = value
     return result
 

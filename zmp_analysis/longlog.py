@@ -226,13 +226,32 @@ def overlap_samples(dt_s: float, cutoff_hz: float | None) -> int:
 # --- reading ---------------------------------------------------------------
 
 
-def _byte_blocks(path: Path, block_bytes: int) -> Iterator[tuple[bytes, int]]:
-    """Blocks of whole lines of a file and their byte offsets."""
-    with open(path, "rb") as fh:
+def _byte_blocks(path: Path, block_bytes: int, label: str | None = None,
+                 limit: int | None = None) -> Iterator[tuple[bytes, int]]:
+    """Blocks of whole lines of a file and their byte offsets.
+
+    The file is opened as :func:`~zmp_analysis.logs.read_log` opens it (a
+    device or a pipe is refused) and every byte read is checked as it checks
+    them (NUL, UTF-8, lines of at most :data:`~zmp_analysis.logs.MAX_LINE_BYTES`),
+    so a file that is no log is refused at the block that shows it, the first
+    read being :data:`~zmp_analysis.logs.SNIFF_BYTES` at most, and the
+    unfinished line carried between reads stays bounded. ``limit``: bytes
+    read at most (the size of the file when it was validated).
+    """
+    label = os.fsdecode(path) if label is None else label
+    check = logs._ByteCheck(label)
+    with logs._open_log(path, label) as fh:
         rest = b""
         offset = 0
+        size = min(block_bytes, logs.SNIFF_BYTES)
+        remaining = limit
         while True:
-            data = fh.read(block_bytes)
+            want = size if remaining is None else min(size, remaining)
+            data = fh.read(want) if want > 0 else b""
+            size = block_bytes
+            if remaining is not None:
+                remaining -= len(data)
+            check.feed(data, final=not data)
             if not data:
                 if rest:
                     yield rest, offset
@@ -363,7 +382,16 @@ class LogStream:
         self._min_samples = min_samples
         self._block_bytes = int(block_bytes)
         self.metadata: dict[str, str] = {}
-        self._scan(progress)
+        try:
+            self._signature = self._stat()
+        except (FileNotFoundError, NotADirectoryError) as exc:
+            raise logs._file_error(exc, self.label) from None
+        except OSError as exc:
+            raise logs._file_error(exc, self.label) from exc
+        try:
+            self._scan(progress)
+        except MemoryError:
+            raise logs._memory_error(self.label, streamed=True) from None
 
     # -- properties shared with LogData --
 
@@ -390,11 +418,24 @@ class LogStream:
         st = os.stat(self.path)
         return st.st_size, st.st_mtime_ns
 
-    def _texts(self, progress=None) -> Iterator[tuple[bytes, int, int]]:
-        """Raw blocks of whole lines: (bytes, line of the first byte by LF count, byte offset)."""
+    def _check_unchanged(self, rows: int | None = None) -> None:
+        """Refuse the file if its size or mtime differ from the validated ones (or its row count)."""
         try:
-            size = os.path.getsize(self.path)
-            blocks = _byte_blocks(self.path, self._block_bytes)
+            now = self._stat()
+        except OSError:
+            now = None
+        if now != self._signature or (rows is not None and rows != self.n_samples):
+            raise logs._error(self.label, "file changed since it was validated (still being "
+                              "written?); analyse it when it is complete")
+
+    def _texts(self, progress=None) -> Iterator[tuple[bytes, int, int]]:
+        """Raw blocks of whole lines: (bytes, line of the first byte by LF count, byte offset).
+
+        Reads the bytes the file had when the first pass began, no more.
+        """
+        try:
+            size = self._signature[0]
+            blocks = _byte_blocks(self.path, self._block_bytes, self.label, limit=size)
             newlines = 0
             for data, offset in blocks:
                 line = newlines + 1
@@ -473,6 +514,13 @@ class LogStream:
             if values is not None and data_error is None:
                 self._note_steps(values["time_s"], state, steps)
             state.commit(values)
+        try:
+            unchanged = self._stat() == self._signature
+        except OSError:
+            unchanged = False
+        if not unchanged:
+            raise logs._error(label, "file changed while it was being read (still being written?); "
+                              "analyse it when it is complete")
         if not nonblank:
             raise logs._error(label, "empty file")
         if decode_error is not None:
@@ -507,7 +555,6 @@ class LogStream:
         self.n_samples = state.rows
         self.time_last_s = float(state.prev_time)
         self.median_step_s = steps.median()
-        self._signature = self._stat()
 
     def _note_steps(self, t: np.ndarray, state: "_BlockState", steps: _StepHistogram) -> None:
         if state.rows == 0:
@@ -681,13 +728,30 @@ class LogStream:
     def blocks(self) -> Iterator[pd.DataFrame]:
         """The samples in SI units, block by block (canonical columns, ``time_s`` first).
 
+        The file's size and modification time are compared with those of the
+        validation pass before the first block and again before the block that
+        completes the validated row count is yielded (a reader may stop there,
+        not asking for the end), and the read stops at the validated size, so
+        rows appended in the meantime are refused, never analysed in part.
+
         Raises
         ------
         LogFormatError
             If the file changed since it was validated.
         """
-        if self._stat() != self._signature:
-            raise logs._error(self.label, "file changed since it was validated")
+        self._check_unchanged()
+        rows = 0
+        try:
+            for values, rows in self._values():
+                if rows >= self.n_samples:
+                    self._check_unchanged(rows=rows)
+                yield logs._frame(self._plan, values)
+        except MemoryError:
+            raise logs._memory_error(self.label, streamed=True) from None
+        self._check_unchanged(rows=rows)
+
+    def _values(self) -> Iterator[tuple[dict[str, np.ndarray], int]]:
+        """SI values of each block with data rows, and the rows read up to its end."""
         lines_before = 0
         state = _BlockState()
         in_head = True
@@ -699,7 +763,7 @@ class LogStream:
                     state.note_lines(lines_before + 1, count, last_text)
                     lines_before += count
                     state.commit(values)
-                    yield logs._frame(self._plan, values)
+                    yield values, state.rows
                     continue
             lines = _split_lines(logs._decode(data, self.label, offset, _byte_line))
             first_line = lines_before + 1
@@ -716,9 +780,7 @@ class LogStream:
                 raise logs._error(self.label, f"file changed since it was validated ({exc})") from None
             state.commit(values)
             if values is not None:
-                yield logs._frame(self._plan, values)
-        if state.rows != self.n_samples or self._stat() != self._signature:
-            raise logs._error(self.label, "file changed since it was validated")
+                yield values, state.rows
 
 
 class _BlockState:
@@ -810,11 +872,19 @@ def open_log(source, aliases=None, min_samples: int = 10, block_bytes: int = REA
 
 
 def count_rows(path, block_bytes: int = READ_BLOCK_BYTES) -> int:
-    """Line breaks in a file: an upper bound of its data rows, counted at disk speed."""
+    """Line breaks in a file: an upper bound of its data rows, counted at disk speed.
+
+    Counting stops at a block longer than :data:`~zmp_analysis.logs.MAX_LINE_BYTES`
+    without an LF: no log has such a line, the readers refuse the file there,
+    and a multi-GB binary file is not read to its end just to be counted.
+    """
     count = 0
     with open(path, "rb") as fh:
         while data := fh.read(block_bytes):
-            count += data.count(b"\n")
+            found = data.count(b"\n")
+            if not found and len(data) > logs.MAX_LINE_BYTES:
+                break
+            count += found
     return count
 
 

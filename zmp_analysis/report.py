@@ -87,11 +87,21 @@ def _safe_name(raw: str) -> str:
     return name or "log"
 
 
+# Unicode bidirectional controls (embeddings, overrides, isolates, marks): in
+# text from a log they could reorder the page's text around them (a value that
+# displays as something else). Written as their escape text, visibly.
+_BIDI_CONTROLS = {c: f"\\u{c:04x}" for c in (0x061C, 0x200E, 0x200F, *range(0x202A, 0x202F),
+                                             *range(0x2066, 0x206A))}
+
+
 def _esc(value) -> str:
     """HTML-escape text from a log. Colons are written as a character
     reference as well, so no text can form a URL scheme (``http:``) that a
-    reader would link or fetch; the page shows the text unchanged."""
-    return html.escape(str(value), quote=True).replace(":", "&#58;")
+    reader would link or fetch; the page shows the text unchanged. Bidi
+    control characters are shown as their escape (``\\u202e``), so a value
+    cannot reorder the text of the page."""
+    text = str(value).translate(_BIDI_CONTROLS)
+    return html.escape(text, quote=True).replace(":", "&#58;")
 
 
 # --- numbers --------------------------------------------------------------
