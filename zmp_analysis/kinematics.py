@@ -44,13 +44,16 @@ to the legs, no longitudinal slip at either contact gives
 which reduce to the plain differential drive ``v = r (ωL + ωR)/2``,
 ``ω = r (ωR − ωL)/b`` at θ = 0.
 
-Lateral slip. The material point of a wheel at its contact moves sideways, in
-the robot frame, at ``v_lat ± d/dt (b / (2 cos θ))`` (+ left, − right; the roll
-about the floor line through O moves no point of that line sideways, the
-stroke rate ``±(b/2) sec²θ θ'`` along the tilted leg and the roll of the hub
-above the contact add up to the change of the half track on the floor). While
-the body leans the track on the floor widens by ``b (1/cos θ − 1)``, so at
-least one wheel must slip sideways; a rigid model cannot say which. The
+Lateral slip. With ``v_lat`` the lateral speed of O, the material point of a
+wheel at its contact moves sideways, in the robot frame, at
+``v_lat ± d/dt (b / (2 cos θ))`` (+ left, − right): the left hub, at
+``y = (b/2) cos θ − (r − s) sin θ`` with the stroke ``s = (b/2) tan θ``, moves
+at the rate of that, and the wheel's roll rate θ' about x moves the contact,
+``r`` below the hub in the tilted wheel plane, by a further ``r cos θ θ'``;
+the two add up to ``d/dt (b / (2 cos θ))`` (the spin about the axle moves the
+contact point forward only). While the body leans the track on the floor
+widens by ``b (1/cos θ − 1)``, so at least one wheel must slip sideways; a
+rigid model cannot say which. The
 neutral choice, the one that gives a log and its mirror image mirror-image
 results, is that both wheels slip equally and oppositely and the axle midpoint
 does not slip: the material point of the upper body at O (the contact point a
