@@ -6,6 +6,7 @@ import importlib.util
 import json
 import math
 import struct
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -455,10 +456,15 @@ def test_error_unknown_body(tmp_path):
     _expect_model_error(path, "robot.toml", "'frame'", "unknown body 'tail'")
 
 
-@pytest.mark.parametrize("frame_mass", ["mass_kg = 0.0", "mass_kg = -1.0", "density_kg_m3 = 0"])
-def test_error_non_positive_mass(tmp_path, frame_mass):
+@pytest.mark.parametrize(
+    "frame_mass, problem",
+    [("mass_kg = 0.0", "must be > 0"), ("mass_kg = -1.0", "must be > 0"),
+     # densities start at 1 kg/m^3 (DENSITY_RANGE_KG_M3), so 0 fails the lower bound
+     ("density_kg_m3 = 0", "must be >= 1")],
+)
+def test_error_non_positive_mass(tmp_path, frame_mass, problem):
     path = _mini_robot(tmp_path, frame_mass=frame_mass)
-    _expect_model_error(path, "robot.toml", "'frame'", "must be > 0")
+    _expect_model_error(path, "robot.toml", "'frame'", f"{frame_mass.split()[0]}' {problem}")
 
 
 def test_error_body_without_parts_and_wheel_mismatch(tmp_path):
@@ -481,3 +487,237 @@ def test_stl_bytes_layout():
     mesh = box_mesh([0, 0, 0], [1, 2, 3])
     data = stl_bytes(mesh, "label")
     assert len(data) == 84 + 50 * 12 and not data.startswith(b"solid")
+
+
+# ---------------------------------------------------------------------------
+# strict description files: every bad input refused in one line naming file, table and key
+# ---------------------------------------------------------------------------
+BAD_ROBOTS = REPO / "tests" / "data" / "bad_robots"
+SMALL_TOML = BAD_ROBOTS / "valid_small.toml"
+
+# fixture -> fragments the one-line message must hold: the file at fault, the table
+# (params.<name>, part '<name>', top level), the key and the value or the cause
+_BAD_ROBOT_CASES = {
+    "bad_nan_roll_axis_height.toml": ["params.roll_axis_height_m", "'value' must be a finite number", "got nan"],
+    "bad_nan_leg_point.toml": ["params.leg_left_upper_m", "'value[2]' must be a finite number", "got nan"],
+    "bad_nan_paper_value.toml": ["params.paper_total_mass_kg", "'value' must be a finite number", "got nan"],
+    "bad_mass_typo.toml": ["part 'battery'", "unknown key 'mass_kq'", "did you mean 'mass_kg'?"],
+    "bad_unknown_key.toml": ["top level", "unknown key 'mesh_units'", "did you mean 'mesh_unit'?"],
+    "bad_huge_mass.toml": ["part 'battery'", "'mass_kg' must be <= 10000 kg", "got 1e+308"],
+    # 84-byte header + 50 bytes per face (the binary STL layout) for the wheel's 4 x 128
+    # faces is 25,684 bytes; the fixture keeps the first 1000
+    "bad_truncated_stl.toml": ["truncated.stl", "part 'wheel_left'",
+                               "not a valid binary STL: 1000 bytes, expected 25684 for the 512 faces"],
+    "bad_garbage_stl.toml": ["garbage.stl", "part 'battery'", "not a valid binary STL: 1000 bytes",
+                             "not an ASCII STL (it does not start with 'solid')"],
+}
+
+
+def _model_cli(path: Path, capsys) -> tuple[int, str, str, list]:
+    """Run ``zmp-analyze model --robot PATH --json`` in-process; also return the warnings it raised."""
+    from zmp_analysis.cli import main
+
+    with warnings.catch_warnings(record=True) as caught:
+        # pytest records warnings itself, so they would not reach capsys' stderr: record them here
+        warnings.simplefilter("always")
+        code = main(["model", "--robot", str(path), "--json"])
+    out, err = capsys.readouterr()
+    return code, out, err, list(caught)
+
+
+def _expect_refused(path: Path, capsys, *fragments: str) -> str:
+    code, out, err, caught = _model_cli(path, capsys)
+    assert code == 2 and out == "", (code, out)
+    assert len(err.splitlines()) == 1, err
+    assert not caught, [str(w.message) for w in caught]
+    for fragment in fragments:
+        assert fragment in err, err
+    # the API raises the same one-line message
+    message = _expect_model_error(path, *fragments)
+    assert message in err
+    return err
+
+
+def test_bad_robot_fixtures_are_the_valid_one_with_one_line_changed():
+    # Fails if a fixture carries a second defect (the test of one check would then pass
+    # on another) or if a fixture in the folder has no case.
+    assert load_robot(SMALL_TOML).total_mass_kg == pytest.approx(7.0, rel=1e-12)  # given masses: rounding only
+    assert {p.name for p in BAD_ROBOTS.glob("bad_*.toml")} == set(_BAD_ROBOT_CASES)
+    base = SMALL_TOML.read_text().splitlines()
+    for name in _BAD_ROBOT_CASES:
+        lines = (BAD_ROBOTS / name).read_text().splitlines()
+        assert len(lines) == len(base), name
+        assert sum(a != b for a, b in zip(base, lines)) == 1, name
+
+
+@pytest.mark.parametrize("fixture", sorted(_BAD_ROBOT_CASES))
+def test_bad_robot_fixture_refused(fixture, capsys):
+    path = BAD_ROBOTS / fixture
+    fragments = _BAD_ROBOT_CASES[fixture]
+    if not fixture.endswith("_stl.toml"):
+        fragments = [fixture, *fragments]  # the TOML is the file at fault
+    _expect_refused(path, capsys, *fragments)
+
+
+def _small_copy(tmp_path: Path, text: str | None = None) -> Path:
+    """valid_small.toml in ``tmp_path`` with absolute mesh paths (optionally other text)."""
+    text = SMALL_TOML.read_text() if text is None else text
+    path = tmp_path / "robot.toml"
+    path.write_text(text.replace("../../../cad/pr1/", PR1_DIR.as_posix() + "/"))
+    return path
+
+
+def _small_with(tmp_path: Path, old: str, new: str) -> Path:
+    text = SMALL_TOML.read_text()
+    assert text.count(old) == 1, old
+    return _small_copy(tmp_path, text.replace(old, new))
+
+
+@pytest.mark.parametrize(
+    "old, new, fragments",
+    [
+        # the reported case: the typo beside the right key
+        ("mass_kg = 2.2", "mass_kg = 2.2\nmass_kq = 2.2", ["part 'battery'", "'mass_kq' (did you mean 'mass_kg'?)"]),
+        ("track_m = {", "trak_m = {", ["params", "unknown key 'trak_m' (did you mean 'track_m'?)"]),
+        ("track_m = { value", "track_m = { vaule", ["params.track_m", "unknown key 'vaule' (did you mean 'value'?)"]),
+        ("track_m = { value = 0.4,", "track_m = { value = inf,", ["params.track_m", "finite", "got inf"]),
+        # millimetres in a metre field, and the unit written but not converted
+        ("track_m = { value = 0.4,", "track_m = { value = 400,",
+         ["params.track_m", "'value' must be <= 10 m", "got 400"]),
+        ('track_m = { value = 0.4, unit = "m"', 'track_m = { value = 400, unit = "mm"',
+         ["params.track_m", "'unit' must be 'm'", "got 'mm'"]),
+        # a zero reference value divided the relative error by zero
+        ("paper_total_mass_kg = { value = 7.0,", "paper_total_mass_kg = { value = 0,",
+         ["params.paper_total_mass_kg", "'value' must be > 0, got 0"]),
+        ("value = [0.0, 0.2, 0.36]", "value = [0.0, 0.2]", ["params.leg_left_upper_m", "must be 3 numbers"]),
+        ('name = "battery"', 'name = "battery"\nmass = 2.0', ["part 'battery'", "unknown key 'mass'"]),
+        ("mass_kg = 2.2", "mass_kg = true", ["part 'battery'", "'mass_kg' must be a number"]),
+    ],
+)
+def test_bad_robot_keys_and_numbers(tmp_path, capsys, old, new, fragments):
+    _expect_refused(_small_with(tmp_path, old, new), capsys, "robot.toml", *fragments)
+
+
+def test_unknown_key_in_a_shape_and_calibration_of_the_bundled_robot(tmp_path):
+    copy = tmp_path / "pr1"
+    copy.mkdir()
+    for item in PR1_DIR.iterdir():
+        if item.suffix in (".toml", ".stl"):
+            (copy / item.name).write_bytes(item.read_bytes())
+    toml = copy / "robot.toml"
+    text = toml.read_text()
+    toml.write_text(text.replace("length_m = 0.05,", "lenght_m = 0.05,", 1))
+    _expect_model_error(toml, "part 'wheel_left': shape", "unknown key 'lenght_m' (did you mean 'length_m'?)")
+    toml.write_text(text.replace('height_part = "battery"', 'height_part = "batery"'))
+    _expect_model_error(toml, "calibration", "'height_part' names no part", "'batery'")
+    # build_meshes checks the description the same way before writing any mesh
+    toml.write_text(text.replace("radius_m = 0.1,", "radius_m = nan,", 1))
+    with pytest.raises(ModelError, match="part 'wheel_left': shape: 'radius_m' must be a finite number"):
+        build_meshes(toml, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_mesh_in_another_unit_refused(tmp_path, capsys):
+    # metre meshes read as millimetres: the 1.5 kg wheel (volume 1.57e-3 m^3 as a
+    # 128-gon, hand formula in test_cylinder_mesh_polygon_and_circle) gets a volume 1e9
+    # times smaller, a density of ~1e12 kg/m^3, far outside DENSITY_RANGE_KG_M3
+    path = _small_with(tmp_path, 'mesh_unit = "m"', 'mesh_unit = "mm"')
+    _expect_refused(path, capsys, "robot.toml", "part 'wheel_left'", "'mass_kg' = 1.5", "e+11 kg/m^3",
+                    "mesh_unit = 'mm'")
+    # millimetre mesh read as metres: the base plate spans 380 m
+    write_stl(box_mesh([-320.0, -180.0, 360.0], [60.0, 180.0, 380.0]), tmp_path / "plate_mm.stl")
+    path = _small_with(tmp_path, 'mesh = "../../../cad/pr1/base_plate.stl"', 'mesh = "plate_mm.stl"')
+    _expect_refused(path, capsys, "plate_mm.stl", "part 'battery'", "mesh reaches 380 m from the origin")
+
+
+def test_corrupt_meshes_named_with_their_cause(tmp_path, capsys):
+    plate = tmp_path / "plate.stl"
+    path = _small_with(tmp_path, 'mesh = "../../../cad/pr1/base_plate.stl"', 'mesh = "plate.stl"')
+    good = (PR1_DIR / "base_plate.stl").read_bytes()
+    # a NaN vertex coordinate in a well-formed binary STL (face 3, first vertex x)
+    bad = bytearray(good)
+    struct.pack_into("<f", bad, 84 + 3 * 50 + 12, float("nan"))
+    plate.write_bytes(bytes(bad))
+    _expect_refused(path, capsys, "plate.stl", "part 'battery'", "face 3 has a non-finite vertex coordinate")
+    # shorter than a binary header
+    plate.write_bytes(b"not a mesh")
+    _expect_refused(path, capsys, "plate.stl", "not a valid STL: 10 bytes, shorter than the 84-byte header")
+    # 'solid' but not text: trimesh would look for a text-encoding module here
+    plate.write_bytes(b"solid plate\n" + bytes(range(128, 256)))
+    _expect_refused(path, capsys, "plate.stl", "neither a binary STL", "byte 0x80 at offset 12 is not ASCII")
+    # only STL files are read
+    (tmp_path / "plate.obj").write_bytes(good)
+    _expect_refused(_small_with(tmp_path, 'mesh = "../../../cad/pr1/base_plate.stl"', 'mesh = "plate.obj"'),
+                    capsys, "plate.obj", "mesh must be an STL file")
+
+
+def test_ascii_stl_loads_like_the_binary_one(tmp_path):
+    # reference: the same triangles as binary STL (ASCII export prints the float32
+    # coordinates in full, so only the float64 summation order may differ: 1e-12)
+    mesh = trimesh.load_mesh(PR1_DIR / "base_plate.stl")
+    (tmp_path / "plate.stl").write_text(trimesh.exchange.stl.export_stl_ascii(mesh))
+    path = _small_with(tmp_path, 'mesh = "../../../cad/pr1/base_plate.stl"', 'mesh = "plate.stl"')
+    ascii_part = next(p for p in load_robot(path).parts if p.name == "battery")
+    binary_part = next(p for p in load_robot(SMALL_TOML).parts if p.name == "battery")
+    np.testing.assert_allclose(ascii_part.mass.com_m, binary_part.mass.com_m, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ascii_part.mass.inertia_com_kgm2, binary_part.mass.inertia_com_kgm2,
+                               rtol=1e-12, atol=1e-15)
+
+
+def test_oversized_mesh_refused_before_it_is_loaded(tmp_path, capsys, monkeypatch):
+    # a binary STL whose header declares 5 million faces and whose size matches them
+    # (84 + 50 * 5e6 bytes) as a sparse file: nothing but the header is written
+    faces = 5_000_000
+    big = tmp_path / "big.stl"
+    with open(big, "wb") as fh:
+        fh.write(b"binary STL, fake face count".ljust(80) + struct.pack("<I", faces))
+        fh.truncate(84 + 50 * faces)
+
+    real_load = trimesh.load_mesh
+
+    def load_but_not_big(path, *args, **kwargs):
+        assert Path(path).name != "big.stl", "trimesh.load_mesh called on the oversized mesh"
+        return real_load(path, *args, **kwargs)
+
+    monkeypatch.setattr(trimesh, "load_mesh", load_but_not_big)
+    path = _small_with(tmp_path, 'mesh = "../../../cad/pr1/base_plate.stl"', 'mesh = "big.stl"')
+    _expect_refused(path, capsys, "big.stl", "part 'battery'",
+                    "mesh has 5,000,000 faces, above the limit of 1,000,000 faces per mesh")
+
+
+def test_mesh_face_limit_is_the_face_count(monkeypatch):
+    # the wheel mesh has 4 x 128 = 512 faces (cylinder_mesh): a limit of 511 refuses it, 512 not
+    from zmp_analysis import robot as robot_mod
+
+    monkeypatch.setattr(robot_mod, "MAX_MESH_FACES", 511)
+    _expect_model_error(SMALL_TOML, "wheel_left.stl", "mesh has 512 faces, above the limit of 511")
+    monkeypatch.setattr(robot_mod, "MAX_MESH_FACES", 512)
+    assert load_robot(SMALL_TOML).total_mass_kg == pytest.approx(7.0, rel=1e-12)
+
+
+def test_numerical_warning_in_mass_properties_is_an_error(tmp_path, capsys, monkeypatch):
+    # No valid number reaches an overflow any more, so one is injected into the mass
+    # computation: a real numpy overflow warning must become a one-line ModelError
+    # naming the part, and nothing may reach stderr.
+    from zmp_analysis import robot as robot_mod
+
+    original = robot_mod.MassProperties.from_mesh
+
+    def overflowing(mesh, **kwargs):
+        np.float64(1e308) * np.float64(10.0)  # RuntimeWarning: overflow encountered
+        return original(mesh, **kwargs)
+
+    monkeypatch.setattr(robot_mod.MassProperties, "from_mesh", staticmethod(overflowing))
+    _expect_refused(SMALL_TOML, capsys, "valid_small.toml", "part 'wheel_left'",
+                    "mass properties of wheel_left.stl are not finite: overflow")
+
+
+def test_model_json_of_the_bundled_robot_is_strict_json(capsys):
+    def no_constants(name):
+        raise AssertionError(f"{name} in model --json")
+
+    code, out, err, caught = _model_cli(PR1_TOML, capsys)
+    assert code == 0 and err == "" and not caught
+    back = json.loads(out, parse_constant=no_constants)
+    # the same numbers as the API (the JSON round-trips doubles exactly)
+    assert back == json.loads(json.dumps(load_robot(PR1_TOML).summary()))

@@ -300,11 +300,18 @@ def _cmd_model(argv) -> int:
     p.add_argument("--json", action="store_true", help="print JSON")
     args = p.parse_args(argv)
 
+    from .errors import ModelError
     from .robot import load_robot
 
     robot = load_robot(args.robot)
     if args.json:
-        print(json.dumps(robot.summary(), indent=2))
+        try:
+            # allow_nan=False: a bare NaN or Infinity is not JSON; load_robot refuses
+            # what would produce one, so this guards against a check that was missed
+            text = json.dumps(robot.summary(), indent=2, allow_nan=False)
+        except ValueError as exc:
+            raise ModelError(f"{robot.path}: mass properties are not finite numbers ({exc})") from None
+        print(text)
     else:
         print(robot.format_summary())
     return EXIT_OK

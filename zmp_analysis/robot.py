@@ -12,18 +12,21 @@ deterministic binary STL writer that ``cad/pr1/build_meshes.py`` uses to build t
 meshes from the dimensions in the TOML, so that the committed meshes and the
 dimensions cannot drift apart.
 
-Conventions (DESIGN §3): robot frame x forward, y left, z up, origin on the floor
+Conventions: robot frame x forward, y left, z up, origin on the floor
 midway between the front wheel contacts. Roll θ is right-handed about +x; θ > 0
 tilts the top of the upper body toward −y.
 """
 
 from __future__ import annotations
 
+import difflib
 import importlib.resources
 import math
 import os
+import re
 import struct
 import tomllib
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -39,6 +42,11 @@ from zmp_analysis.errors import ModelError
 __all__ = [
     "GRAVITY_M_S2",
     "BODIES",
+    "MAX_EXTENT_M",
+    "MAX_MASS_KG",
+    "DENSITY_RANGE_KG_M3",
+    "MAX_MESH_FACES",
+    "MAX_ASCII_STL_BYTES",
     "DEFAULT_SECTIONS",
     "MassProperties",
     "Part",
@@ -72,18 +80,117 @@ given (the density follows from the meshed volume), mass is exact and only the
 radius of gyration carries this error.
 """
 
+MAX_EXTENT_M = 10.0
+"""Bound on every length and coordinate of a description, parts' meshes included [m].
+
+A wheeled personal robot spans about 1 m; anything beyond 10 m from the origin is
+a unit mistake (millimetres in a metre field turn every dimension of 10 mm or more
+into 10 m or more) or a corrupt number.
+"""
+
+MAX_MASS_KG = 1.0e4
+"""Bound on the mass of one part and on the paper's total mass [kg].
+
+Ten tonnes is far above any robot this toolkit models (PR1: 41.5 kg); a larger
+value is grams in a kilogram field or a corrupt number, and near the float range
+(1e308) the inertia would overflow.
+"""
+
+DENSITY_RANGE_KG_M3 = (1.0, 25_000.0)
+"""Sensible density of a part, given or derived as mass / meshed volume [kg/m^3].
+
+From lighter than air (1.2 kg/m^3, the loosest lumped envelope of foam and air)
+to above osmium (22,590 kg/m^3, the densest element). A derived density outside
+it means a mesh in another unit than ``mesh_unit`` says (a factor of 1e9 for
+millimetres read as metres) or a mass in the wrong unit.
+"""
+
+MAX_MESH_FACES = 1_000_000
+"""Most triangles one part's mesh may have.
+
+Checked from the STL header (binary) or by counting facets (ASCII) before the
+mesh is parsed. Loading and checking a mesh (vertex merging, watertightness,
+volume integrals) grows linearly with its faces in time and memory; at this
+limit one mesh loads in seconds within about a gigabyte (measurements in
+``docs/bad_input.md``). Mass properties need far fewer faces, so a finer CAD
+export is decimated, not loaded: the bundled parts have at most 512 faces.
+"""
+
+MAX_ASCII_STL_BYTES = 100_000_000
+"""Largest ASCII STL file accepted [bytes], checked before the file is read.
+
+ASCII STL parses several times slower than binary and takes more memory per
+face; at about 300 bytes per facet this is some 330,000 faces. Larger meshes
+are to be stored as binary STL (up to :data:`MAX_MESH_FACES`).
+"""
+
+_MAX_SECTIONS = MAX_MESH_FACES // 4  # a meshed cylinder has 4 faces per side
 _MESH_UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
-_REQUIRED_PARAMS = (
-    "wheel_radius_m",
-    "track_m",
-    "rear_contact_x_m",
-    "roll_axis_height_m",
-    "leg_left_lower_m",
-    "leg_left_upper_m",
-    "leg_right_lower_m",
-    "leg_right_upper_m",
-)
-_VECTOR_PARAMS = {"leg_left_lower_m", "leg_left_upper_m", "leg_right_lower_m", "leg_right_upper_m"}
+
+
+@dataclass(frozen=True)
+class _Range:
+    """A closed or half-open interval of sensible values, with the unit they are in."""
+
+    unit: str
+    lo: float
+    hi: float
+    lo_open: bool = False
+    hi_open: bool = False
+    vector: bool = False  # a list of 3 numbers (a point), each in the interval
+    required: bool = False
+
+    def condition(self) -> str:
+        lo = f"> {self.lo:g}" if self.lo_open else f">= {self.lo:g}"
+        hi = f"< {self.hi:g}" if self.hi_open else f"<= {self.hi:g}"
+        return f"{lo} and {hi} {self.unit}"
+
+    def violated_by(self, x: float) -> str | None:
+        """The first bound ``x`` violates, as 'must be ...' text; None when inside."""
+        if x < self.lo or (self.lo_open and x == self.lo):
+            return f"must be {'>' if self.lo_open else '>='} {self.lo:g}"
+        if x > self.hi or (self.hi_open and x == self.hi):
+            return f"must be {'<' if self.hi_open else '<='} {self.hi:g} {self.unit}"
+        return None
+
+
+_LENGTH = _Range("m", 0.0, MAX_EXTENT_M, lo_open=True)
+_COORDINATE = _Range("m", -MAX_EXTENT_M, MAX_EXTENT_M)
+_POINT = _Range("m", -MAX_EXTENT_M, MAX_EXTENT_M, vector=True)
+_PARAMS: dict[str, _Range] = {
+    "wheel_radius_m": _Range("m", 0.0, MAX_EXTENT_M, lo_open=True, required=True),
+    "track_m": _Range("m", 0.0, MAX_EXTENT_M, lo_open=True, required=True),
+    # behind the front axle
+    "rear_contact_x_m": _Range("m", -MAX_EXTENT_M, 0.0, hi_open=True, required=True),
+    # the roll axis lies on or above the floor
+    "roll_axis_height_m": _Range("m", 0.0, MAX_EXTENT_M, required=True),
+    "leg_left_lower_m": _Range("m", -MAX_EXTENT_M, MAX_EXTENT_M, vector=True, required=True),
+    "leg_left_upper_m": _Range("m", -MAX_EXTENT_M, MAX_EXTENT_M, vector=True, required=True),
+    "leg_right_lower_m": _Range("m", -MAX_EXTENT_M, MAX_EXTENT_M, vector=True, required=True),
+    "leg_right_upper_m": _Range("m", -MAX_EXTENT_M, MAX_EXTENT_M, vector=True, required=True),
+    "paper_total_mass_kg": _Range("kg", 0.0, MAX_MASS_KG, lo_open=True),
+    "paper_com_height_m": _Range("m", 0.0, MAX_EXTENT_M, lo_open=True),
+    # M L^2 of the heaviest robot at the largest distance
+    "paper_roll_inertia_kgm2": _Range("kg m^2", 0.0, MAX_MASS_KG * MAX_EXTENT_M**2, lo_open=True),
+    "wheel_width_m": _LENGTH,
+    "rear_wheel_radius_m": _LENGTH,
+    "robot_height_m": _LENGTH,
+}
+_VECTOR_PARAMS = {key for key, rule in _PARAMS.items() if rule.vector}
+_PART_MASS = _Range("kg", 0.0, MAX_MASS_KG, lo_open=True)
+_PART_DENSITY = _Range("kg/m^3", *DENSITY_RANGE_KG_M3)
+_TOP_KEYS = ("name", "mesh_unit", "mesh_sections", "params", "calibration", "parts")
+_PARAM_ENTRY_KEYS = ("value", "unit", "source")
+_PART_KEYS = ("name", "body", "mesh", "mass_kg", "density_kg_m3", "source", "shape")
+_CALIBRATION_KEYS = ("mass_parts", "height_part", "height_range_m")
+_SHAPES: dict[str, dict[str, _Range | None]] = {
+    # None: not a number (checked by mesh_from_shape)
+    "box": {"kind": None, "min_m": _POINT, "max_m": _POINT},
+    "cylinder": {"kind": None, "radius_m": _LENGTH, "length_m": _LENGTH, "center_m": _POINT, "axis": None,
+                 "sections": None},
+    "shell": {"kind": None, "min_m": _POINT, "max_m": _POINT, "wall_m": _LENGTH,
+              "cavity_depth_m": _Range("m", 0.0, MAX_EXTENT_M)},
+}
 # Wheel meshes must sit at the hub (0, ±b/2, r) with radius r. The meshes are stored
 # as float32 (relative resolution 6e-8, i.e. < 1e-7 m at robot scale), so 1e-6 m is
 # far above storage rounding and far below any real modelling inconsistency.
@@ -450,7 +557,7 @@ class Robot:
                     "body": p.body,
                     "mass_kg": p.mass.mass_kg,
                     "com_m": p.mass.com_m.tolist(),
-                    "mesh": _display_path(p.mesh_file, self.path.parent),
+                    "mesh": _display_path(p.mesh_file, self.path.parent.resolve()),
                     "volume_m3": volume,
                     "density_kg_m3": p.mass.mass_kg / volume,
                     "source": p.source,
@@ -563,6 +670,15 @@ def bundled_robot_path() -> Path:
 def load_robot(path: str | os.PathLike | None = None) -> Robot:
     """Load a robot description (TOML + meshes) and compute its mass properties.
 
+    The description is checked whole before any mesh is read: every key must be
+    known (a misspelt one is refused with the closest known key), every number
+    finite and within its sensible range (:data:`MAX_EXTENT_M`,
+    :data:`MAX_MASS_KG`, :data:`DENSITY_RANGE_KG_M3`), every ``unit`` the one the
+    value is read in. Each mesh file is checked as an STL (structure, size,
+    :data:`MAX_MESH_FACES`) before it is parsed. Warnings of the numerical
+    libraries are captured, never printed; one during a part's mass properties
+    is an error.
+
     Parameters
     ----------
     path : str or path-like, optional
@@ -576,30 +692,28 @@ def load_robot(path: str | os.PathLike | None = None) -> Robot:
     Raises
     ------
     ModelError
-        TOML unreadable or malformed, a key missing or of the wrong type, an
-        unknown body, a non-positive mass or density, a mesh missing, unreadable,
-        not watertight or not enclosing a positive volume, or wheel meshes that
-        do not match ``wheel_radius_m`` / ``track_m``. One line naming file and part.
+        TOML unreadable or malformed; a key missing, unknown or of the wrong
+        type; a number not finite or out of range; an unknown body; a mesh
+        missing, not a valid STL, too large, not watertight, not enclosing a
+        positive volume or beyond :data:`MAX_EXTENT_M`; a part density outside
+        :data:`DENSITY_RANGE_KG_M3`; wheel meshes that do not match
+        ``wheel_radius_m`` / ``track_m``. One line naming the file, the table
+        (``params.<name>``, ``part '<name>'``) and the key.
     """
     toml_path = bundled_robot_path() if path is None else Path(path)
-    doc = _read_toml(toml_path)
-    name = doc.get("name", toml_path.parent.name)
-    if not isinstance(name, str):
-        raise ModelError(f"{toml_path}: 'name' must be a string")
-    params = _read_params(doc, toml_path)
-    scale = _mesh_scale(doc, toml_path)
+    with warnings.catch_warnings():
+        # trimesh and numpy warn on degenerate input; the checks below say what is wrong instead
+        warnings.simplefilter("ignore")
+        return _load_robot(toml_path)
 
-    raw_parts = doc.get("parts")
-    if not isinstance(raw_parts, list) or not raw_parts:
-        raise ModelError(f"{toml_path}: missing key 'parts' (an array of [[parts]] tables)")
-    parts: list[Part] = []
-    seen: set[str] = set()
-    for index, raw in enumerate(raw_parts):
-        part = _load_part(raw, index, toml_path, scale)
-        if part.name in seen:
-            raise ModelError(f"{toml_path}: part {part.name!r}: duplicate part name")
-        seen.add(part.name)
-        parts.append(part)
+
+def _load_robot(toml_path: Path) -> Robot:
+    doc = _read_toml(toml_path)
+    _check_document(doc, toml_path)
+    name = doc.get("name", toml_path.parent.name)
+    params = _read_params(doc, toml_path)
+    unit = doc.get("mesh_unit", "m")
+    parts = [_load_part(raw, toml_path, unit) for raw in doc["parts"]]
     for body in BODIES:
         if not any(p.body == body for p in parts):
             raise ModelError(f"{toml_path}: body {body!r} has no parts (each of {', '.join(BODIES)} needs at least one)")
@@ -630,39 +744,179 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ModelError(f"{path}: cannot read robot description: {exc}") from None
 
 
-def _read_params(doc: Mapping[str, Any], path: Path) -> dict[str, dict]:
+# -- checks of the TOML document ---------------------------------------------
+def _check_keys(table: Mapping[str, Any], known: Sequence[str], where: str) -> None:
+    for key in table:
+        if key not in known:
+            close = difflib.get_close_matches(key, known, n=1)
+            hint = f"did you mean {close[0]!r}?" if close else "known keys: " + ", ".join(known)
+            raise ModelError(f"{where}: unknown key {key!r} ({hint})")
+
+
+def _number(value: Any, where: str, key: str, rule: _Range) -> float:
+    """``value`` as a float after checking it is a finite number inside ``rule``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelError(f"{where}: {key!r} must be a number [{rule.unit}], got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ModelError(f"{where}: {key!r} must be a finite number [{rule.unit}], got {value!r}")
+    violated = rule.violated_by(x)
+    if violated:
+        raise ModelError(f"{where}: {key!r} {violated}, got {value!r}")
+    return x
+
+
+def _point(value: Any, where: str, key: str, rule: _Range) -> list[float]:
+    if not (isinstance(value, list) and len(value) == 3):
+        raise ModelError(f"{where}: {key!r} must be 3 numbers [{rule.unit}], got {value!r}")
+    return [_number(v, where, f"{key}[{i}]", rule) for i, v in enumerate(value)]
+
+
+def _string(table: Mapping[str, Any], key: str, where: str) -> str:
+    if key not in table:
+        raise ModelError(f"{where}: missing key {key!r}")
+    value = table[key]
+    if not isinstance(value, str) or not value:
+        raise ModelError(f"{where}: {key!r} must be a non-empty string, got {value!r}")
+    return value
+
+
+def _check_document(doc: Mapping[str, Any], path: Path) -> None:
+    """Keys, types and ranges of a whole robot.toml, before any mesh is read."""
+    _check_keys(doc, _TOP_KEYS, f"{path}: top level")
+    if "name" in doc:
+        _string(doc, "name", f"{path}: top level")
+    unit = doc.get("mesh_unit", "m")
+    if unit not in _MESH_UNITS_M:
+        raise ModelError(f"{path}: top level: 'mesh_unit' must be one of {sorted(_MESH_UNITS_M)}, got {unit!r}")
+    if "mesh_sections" in doc:
+        _sections(doc["mesh_sections"], f"{path}: top level", "mesh_sections")
+
     raw = doc.get("params")
     if not isinstance(raw, Mapping):
         raise ModelError(f"{path}: missing key 'params' (a table of {{value, unit, source}} entries)")
-    params: dict[str, dict] = {}
-    for key, entry in raw.items():
+    _check_keys(raw, tuple(_PARAMS), f"{path}: params")
+    for key, rule in _PARAMS.items():
+        if key not in raw:
+            if rule.required:
+                raise ModelError(f"{path}: missing key 'params.{key}'")
+            continue
+        where = f"{path}: params.{key}"
+        entry = raw[key]
         if not isinstance(entry, Mapping):
-            raise ModelError(f"{path}: param {key!r}: must be a table {{value, unit, source}}")
-        for field in ("value", "unit", "source"):
+            raise ModelError(f"{where}: must be a table {{value, unit, source}}, got {entry!r}")
+        _check_keys(entry, _PARAM_ENTRY_KEYS, where)
+        for field in _PARAM_ENTRY_KEYS:
             if field not in entry:
-                raise ModelError(f"{path}: param {key!r}: missing key {field!r}")
+                raise ModelError(f"{where}: missing key {field!r}")
+        if entry["unit"] != rule.unit:
+            raise ModelError(
+                f"{where}: 'unit' must be {rule.unit!r} (values are read in SI units), got {entry['unit']!r}"
+            )
+        _string(entry, "source", where)
+        if rule.vector:
+            _point(entry["value"], where, "value", rule)
+        else:
+            _number(entry["value"], where, "value", rule)
+
+    parts = doc.get("parts")
+    if not isinstance(parts, list) or not parts:
+        raise ModelError(f"{path}: missing key 'parts' (an array of [[parts]] tables)")
+    seen: set[str] = set()
+    for index, part in enumerate(parts):
+        name = _check_part(part, index, path)
+        if name in seen:
+            raise ModelError(f"{path}: part {name!r}: duplicate part name")
+        seen.add(name)
+
+    if "calibration" in doc:
+        _check_calibration(doc["calibration"], seen, path)
+
+
+def _sections(value: Any, where: str, key: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 3 <= value <= _MAX_SECTIONS:
+        raise ModelError(f"{where}: {key!r} must be an integer >= 3 and <= {_MAX_SECTIONS}, got {value!r}")
+    return value
+
+
+def _check_part(raw: Any, index: int, path: Path) -> str:
+    where = f"{path}: parts[{index}]"
+    if not isinstance(raw, Mapping):
+        raise ModelError(f"{where}: must be a table")
+    if not isinstance(raw.get("name"), str) or not raw["name"]:
+        raise ModelError(f"{where}: missing key 'name'")
+    name = raw["name"]
+    where = f"{path}: part {name!r}"
+    _check_keys(raw, _PART_KEYS, where)
+    for key in ("body", "mesh", "source"):
+        if key not in raw:
+            raise ModelError(f"{where}: missing key {key!r}")
+        if not isinstance(raw[key], str):
+            raise ModelError(f"{where}: {key!r} must be a string")
+    if raw["body"] not in BODIES:
+        raise ModelError(f"{where}: unknown body {raw['body']!r} (expected one of {', '.join(BODIES)})")
+    has_mass, has_density = "mass_kg" in raw, "density_kg_m3" in raw
+    if has_mass == has_density:
+        raise ModelError(f"{where}: give exactly one of 'mass_kg' and 'density_kg_m3'")
+    if has_mass:
+        _number(raw["mass_kg"], where, "mass_kg", _PART_MASS)
+    else:
+        _number(raw["density_kg_m3"], where, "density_kg_m3", _PART_DENSITY)
+    if "shape" in raw:
+        _check_shape(raw["shape"], f"{where}: shape")
+    return name
+
+
+def _check_shape(shape: Any, where: str) -> None:
+    if not isinstance(shape, Mapping):
+        raise ModelError(f"{where}: must be a table")
+    kind = shape.get("kind")
+    if kind not in _SHAPES:
+        raise ModelError(f"{where}: 'kind' must be one of {', '.join(map(repr, _SHAPES))}, got {kind!r}")
+    fields = _SHAPES[kind]
+    _check_keys(shape, tuple(fields), where)
+    for key, rule in fields.items():
+        if key not in shape or rule is None:
+            continue
+        if rule.vector:
+            _point(shape[key], where, key, rule)
+        else:
+            _number(shape[key], where, key, rule)
+    if "sections" in shape:
+        _sections(shape["sections"], where, "sections")
+
+
+def _check_calibration(cal: Any, part_names: set[str], path: Path) -> None:
+    # the [calibration] table is read by cad/pr1/build_meshes.py --calibrate
+    where = f"{path}: calibration"
+    if not isinstance(cal, Mapping):
+        raise ModelError(f"{where}: must be a table")
+    _check_keys(cal, _CALIBRATION_KEYS, where)
+    mass_parts = cal.get("mass_parts", [])
+    if not (isinstance(mass_parts, list) and all(isinstance(n, str) for n in mass_parts)):
+        raise ModelError(f"{where}: 'mass_parts' must be a list of part names, got {mass_parts!r}")
+    named = [("mass_parts", n) for n in mass_parts]
+    if "height_part" in cal:
+        named.append(("height_part", cal["height_part"]))
+    for key, n in named:
+        if n not in part_names:
+            raise ModelError(f"{where}: {key!r} names no part of the description: {n!r}")
+    if "height_range_m" in cal:
+        bounds = cal["height_range_m"]
+        if not (isinstance(bounds, list) and len(bounds) == 2):
+            raise ModelError(f"{where}: 'height_range_m' must be [low, high] [m], got {bounds!r}")
+        lo, hi = (_number(v, where, f"height_range_m[{i}]", _COORDINATE) for i, v in enumerate(bounds))
+        if not lo < hi:
+            raise ModelError(f"{where}: 'height_range_m' must be [low, high] with low < high, got {bounds!r}")
+
+
+def _read_params(doc: Mapping[str, Any], path: Path) -> dict[str, dict]:
+    """The checked ``params`` table with numbers as floats (:func:`_check_document` first)."""
+    params: dict[str, dict] = {}
+    for key, entry in doc["params"].items():
         value = entry["value"]
-        if key in _VECTOR_PARAMS:
-            if not (
-                isinstance(value, list)
-                and len(value) == 3
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-            ):
-                raise ModelError(f"{path}: param {key!r}: value must be 3 numbers [m], got {value!r}")
-            value = [float(v) for v in value]
-        elif isinstance(value, (int, float)) and not isinstance(value, bool):
-            value = float(value)
-        params[key] = {"value": value, "unit": str(entry["unit"]), "source": str(entry["source"])}
-    for key in _REQUIRED_PARAMS:
-        if key not in params:
-            raise ModelError(f"{path}: missing key 'params.{key}'")
-        if key not in _VECTOR_PARAMS and not isinstance(params[key]["value"], float):
-            raise ModelError(f"{path}: param {key!r}: value must be a number, got {params[key]['value']!r}")
-    for key in ("wheel_radius_m", "track_m"):
-        if not params[key]["value"] > 0.0:
-            raise ModelError(f"{path}: param {key!r}: must be > 0, got {params[key]['value']!r}")
-    if not params["rear_contact_x_m"]["value"] < 0.0:
-        raise ModelError(f"{path}: param 'rear_contact_x_m': must be < 0 (behind the front axle)")
+        value = [float(v) for v in value] if key in _VECTOR_PARAMS else float(value)
+        params[key] = {"value": value, "unit": entry["unit"], "source": entry["source"]}
     return params
 
 
@@ -673,50 +927,131 @@ def _mesh_scale(doc: Mapping[str, Any], path: Path) -> float:
     return _MESH_UNITS_M[unit]
 
 
-def _load_part(raw: Any, index: int, toml_path: Path, scale: float) -> Part:
-    where = f"{toml_path}: parts[{index}]"
-    if not isinstance(raw, Mapping):
-        raise ModelError(f"{where}: must be a table")
-    name = raw.get("name")
-    if not isinstance(name, str) or not name:
-        raise ModelError(f"{where}: missing key 'name'")
+# -- parts and meshes ----------------------------------------------------------
+def _load_part(raw: Mapping[str, Any], toml_path: Path, mesh_unit: str) -> Part:
+    """One checked ``[[parts]]`` table: read its mesh and compute its mass properties."""
+    name = raw["name"]
     where = f"{toml_path}: part {name!r}"
-    for key in ("body", "mesh", "source"):
-        if key not in raw:
-            raise ModelError(f"{where}: missing key {key!r}")
-        if not isinstance(raw[key], str):
-            raise ModelError(f"{where}: {key!r} must be a string")
-    body = raw["body"]
-    if body not in BODIES:
-        raise ModelError(f"{where}: unknown body {body!r} (expected one of {', '.join(BODIES)})")
-    has_mass, has_density = "mass_kg" in raw, "density_kg_m3" in raw
-    if has_mass == has_density:
-        raise ModelError(f"{where}: give exactly one of 'mass_kg' and 'density_kg_m3'")
-    key = "mass_kg" if has_mass else "density_kg_m3"
-    value = raw[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ModelError(f"{where}: {key!r} must be a number, got {value!r}")
-    if not value > 0:
-        raise ModelError(f"{where}: {key!r} must be > 0, got {value!r}")
-
+    key = "mass_kg" if "mass_kg" in raw else "density_kg_m3"
+    value = float(raw[key])
     mesh_file = (toml_path.parent / raw["mesh"]).resolve()
-    mesh = _read_mesh(mesh_file, name, scale)
-    mass = MassProperties.from_mesh(mesh, **{key: float(value)})
-    return Part(name=name, body=body, mesh_file=mesh_file, mesh=mesh, mass=mass, source=raw["source"])
+    mesh = _read_mesh(mesh_file, name, mesh_unit)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            mass = MassProperties.from_mesh(mesh, **{key: value})
+        except (ModelError, ArithmeticError) as exc:
+            raise ModelError(f"{where}: mass properties of {mesh_file.name}: {exc}") from None
+    numeric = [w for w in caught if issubclass(w.category, RuntimeWarning)]
+    if numeric:
+        raise ModelError(f"{where}: mass properties of {mesh_file.name} are not finite: {numeric[0].message}")
+    volume_m3 = float(mesh.volume)
+    density = mass.mass_kg / volume_m3
+    lo, hi = DENSITY_RANGE_KG_M3
+    if key == "mass_kg" and not lo <= density <= hi:
+        raise ModelError(
+            f"{where}: 'mass_kg' = {raw[key]!r} over the meshed volume {volume_m3:.4g} m^3 of {mesh_file.name} "
+            f"is a density of {density:.4g} kg/m^3, outside [{lo:g}, {hi:g}] kg/m^3 "
+            f"(a mesh in another unit than mesh_unit = {mesh_unit!r}, or a mass not in kg?)"
+        )
+    if key == "density_kg_m3" and not mass.mass_kg <= MAX_MASS_KG:
+        raise ModelError(
+            f"{where}: 'density_kg_m3' = {raw[key]!r} times the meshed volume {volume_m3:.4g} m^3 of "
+            f"{mesh_file.name} is a mass of {mass.mass_kg:.4g} kg, above {MAX_MASS_KG:g} kg"
+        )
+    return Part(name=name, body=raw["body"], mesh_file=mesh_file, mesh=mesh, mass=mass, source=raw["source"])
 
 
-def _read_mesh(mesh_file: Path, part_name: str, scale: float) -> trimesh.Trimesh:
+_STL_HEADER_BYTES = 84  # 80 bytes of free text, then the face count as uint32
+_STL_RECORD = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def _check_stl(mesh_file: Path, where: str) -> None:
+    """Refuse a file that is not a well-formed STL of at most :data:`MAX_MESH_FACES` faces.
+
+    Done before trimesh sees the file: trimesh takes any file whose size does not
+    match a binary header for ASCII and, for bytes that are not UTF-8, reaches for
+    an optional text-encoding package, so a truncated binary STL was reported as
+    a missing module. The checks read at most the file once.
+    """
+    if mesh_file.suffix.lower() != ".stl":
+        raise ModelError(f"{where}: mesh must be an STL file (.stl), got {mesh_file.name!r}")
+    try:
+        size = mesh_file.stat().st_size
+        with open(mesh_file, "rb") as fh:
+            head = fh.read(_STL_HEADER_BYTES)
+            declared = struct.unpack_from("<I", head, 80)[0] if len(head) == _STL_HEADER_BYTES else None
+            expected = None if declared is None else _STL_HEADER_BYTES + _STL_RECORD.itemsize * declared
+            if expected == size:
+                if declared == 0:
+                    raise ModelError(f"{where}: binary STL with no faces")
+                if declared > MAX_MESH_FACES:
+                    raise ModelError(
+                        f"{where}: mesh has {declared:,} faces, above the limit of {MAX_MESH_FACES:,} "
+                        f"faces per mesh (decimate it; mass properties need far fewer)"
+                    )
+                records = np.fromfile(fh, dtype=_STL_RECORD, count=declared)
+                if not np.all(np.isfinite(records["vertices"])):
+                    face = int(np.flatnonzero(~np.isfinite(records["vertices"]).all(axis=(1, 2)))[0])
+                    raise ModelError(f"{where}: binary STL face {face} has a non-finite vertex coordinate")
+                return
+            if head.lstrip().startswith(b"solid") and size <= MAX_ASCII_STL_BYTES:
+                text = head + fh.read()
+            else:
+                text = None
+    except OSError as exc:
+        raise ModelError(f"{where}: cannot read mesh: {exc}") from None
+
+    declares = f"expected {expected} for the {declared:,} faces its header declares" if declared is not None else ""
+    if not head.lstrip().startswith(b"solid"):
+        if expected is None:
+            problem = f"not a valid STL: {size} bytes, shorter than the {_STL_HEADER_BYTES}-byte header of a binary STL"
+        else:
+            problem = (f"not a valid binary STL: {size} bytes, {declares} "
+                       f"({_STL_HEADER_BYTES} + {_STL_RECORD.itemsize} per face; truncated or corrupt?)")
+        raise ModelError(f"{where}: {problem}, and not an ASCII STL (it does not start with 'solid')")
+    if text is None:
+        raise ModelError(
+            f"{where}: ASCII STL of {size:,} bytes, above the limit of {MAX_ASCII_STL_BYTES:,} bytes "
+            f"(store large meshes as binary STL, at most {MAX_MESH_FACES:,} faces)"
+        )
+    if not text.isascii():
+        offset = re.search(rb"[\x80-\xff]", text).start()
+        binary = f" ({size} bytes, {declares})" if declares else f" ({size} bytes)"
+        raise ModelError(
+            f"{where}: neither a binary STL{binary} nor an ASCII STL (it starts with 'solid' but "
+            f"byte 0x{text[offset]:02x} at offset {offset} is not ASCII)"
+        )
+    facets = text.count(b"endfacet")
+    if facets == 0:
+        raise ModelError(f"{where}: ASCII STL without a single 'facet ... endfacet'")
+    if facets > MAX_MESH_FACES:
+        raise ModelError(f"{where}: mesh has {facets:,} faces, above the limit of {MAX_MESH_FACES:,} faces per mesh")
+
+
+def _read_mesh(mesh_file: Path, part_name: str, mesh_unit: str = "m") -> trimesh.Trimesh:
     where = f"{mesh_file}: part {part_name!r}"
     if not mesh_file.is_file():
         raise ModelError(f"{where}: mesh file not found")
+    _check_stl(mesh_file, where)
     try:
         mesh = trimesh.load_mesh(mesh_file, process=True)
     except Exception as exc:  # trimesh raises many types for corrupt files
         raise ModelError(f"{where}: cannot read mesh: {type(exc).__name__}: {exc}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ModelError(f"{where}: mesh is empty or unreadable (expected an STL with triangles)")
+    scale = _MESH_UNITS_M[mesh_unit]
     if scale != 1.0:
         mesh.apply_scale(scale)
+    vertices = np.asarray(mesh.vertices)
+    if not np.all(np.isfinite(vertices)):
+        raise ModelError(f"{where}: mesh has a non-finite vertex coordinate (NaN or inf)")
+    reach = float(np.abs(vertices).max())
+    if reach > MAX_EXTENT_M:
+        raise ModelError(
+            f"{where}: mesh reaches {reach:.4g} m from the origin, beyond the {MAX_EXTENT_M:g} m a robot "
+            f"description spans (is it in another unit than mesh_unit = {mesh_unit!r}?)"
+        )
     if not mesh.is_watertight:
         raise ModelError(f"{where}: mesh is not watertight (open edges or non-manifold edges)")
     if not mesh.is_winding_consistent:
@@ -1050,6 +1385,7 @@ def build_meshes(
     """
     path = bundled_robot_path() if toml_path is None else Path(toml_path)
     doc = _read_toml(path)
+    _check_document(doc, path)
     target = path.parent if out_dir is None else Path(out_dir)
     sections = int(doc.get("mesh_sections", DEFAULT_SECTIONS))
     scale = _mesh_scale(doc, path)
