@@ -544,3 +544,285 @@ def test_batch_and_api_apply_the_physical_limits(tmp_path):
     (failed,) = result.failed
     assert "wheel_" in failed.error
     assert (tmp_path / "out" / VALID_LOG.stem / "report.html").is_file()
+
+
+# --- garbage input: bounded work ----------------------------------------------------
+
+_CLI_IN_CHILD = """
+import json, resource, subprocess, sys
+timing, args = sys.argv[1], json.loads(sys.argv[2])
+grandchild = ("import json, sys, time\\n"
+              "from zmp_analysis.cli import main\\n"
+              "begin = time.perf_counter()\\n"
+              "code = main(sys.argv[2:])\\n"
+              "open(sys.argv[1], 'w').write(json.dumps(time.perf_counter() - begin))\\n"
+              "sys.exit(code)\\n")
+proc = subprocess.run([sys.executable, "-c", grandchild, timing, *args], capture_output=True, text=True,
+                      timeout=120)
+print(json.dumps({"code": proc.returncode, "out": proc.stdout, "err": proc.stderr,
+                  "maxrss_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024}))
+"""
+
+
+def _measured_cli(args, timing: Path) -> dict:
+    """cli.main(args) in a grandchild: exit code, output, seconds in main() and peak RSS [MB].
+
+    The child runs only that one process, so RUSAGE_CHILDREN is the grandchild's own
+    peak, not that of an earlier subprocess of the test session. main() is timed
+    after the imports, which take 1-5 s on a loaded machine whatever the input.
+    """
+    proc = subprocess.run([sys.executable, "-c", _CLI_IN_CHILD, str(timing), json.dumps([str(a) for a in args])],
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    run = json.loads(proc.stdout)
+    run["seconds"] = json.loads(timing.read_text())
+    return run
+
+
+def _sparse_nul_file(path: Path, size: int, head: bytes = b"") -> Path:
+    """``head`` followed by NUL bytes up to ``size`` bytes: a sparse file, no disk used."""
+    with open(path, "wb") as fh:
+        fh.write(head)
+        fh.seek(size - 1)
+        fh.write(b"\x00")
+    return path
+
+
+_LOG_HEAD = VALID_LOG.read_bytes()[:200]  # metadata, header and a few rows, cut mid-row
+
+
+def _check_one_line(code, out, err, path, pieces):
+    assert code == 2, err
+    assert out == "" and "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"zmp-analyze: {path}"), err
+    for piece in pieces:
+        assert piece in lines[0], (piece, lines[0])
+
+
+@pytest.mark.parametrize("head, chunked", [
+    pytest.param(b"", False, id="nul_only-in_memory"),
+    pytest.param(b"", True, id="nul_only-chunked", marks=pytest.mark.slow),
+    pytest.param(_LOG_HEAD, False, id="log_head_then_nul-in_memory", marks=pytest.mark.slow),
+    pytest.param(_LOG_HEAD, True, id="log_head_then_nul-chunked", marks=pytest.mark.slow),
+])
+def test_2gb_of_nul_bytes_is_refused_quickly_in_bounded_memory(tmp_path, head, chunked):
+    # A 2 GB file of NUL bytes (a disk image, a file preallocated by a logger that
+    # died), alone or after the first lines of a log. Reading it whole took 4.3 GB and
+    # 11 s per 4 GB before a "binary file" message, or a MemoryError traceback. Fails
+    # unless the CLI exits 2 with one line naming the file and the first NUL byte
+    # (offset = length of the head), main() returns in under 5 s (counting the lines of
+    # 2 GB of page cache alone took 2-7 s here; the refusal ~0.2 s) and the process
+    # peaks under 600 MB RSS: the imports take ~150 MB and the reader a few blocks of
+    # at most 8 MB, while holding the file would take 2048 MB for its bytes alone.
+    path = _sparse_nul_file(tmp_path / "zeros.csv", 2 * 2**30, head)
+    extra = ["--chunk-samples", "1000"] if chunked else []
+    run = _measured_cli([path, "--solver", "newton-euler", "--out", tmp_path / "out", *extra],
+                        tmp_path / "timing.json")
+    _check_one_line(run["code"], run["out"], run["err"], path,
+                    [f"binary file (NUL byte at byte offset {len(head)}), not a CSV log"])
+    assert run["seconds"] < 5.0, run
+    assert run["maxrss_mb"] < 600, run
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("head", [b"", _LOG_HEAD], ids=["nul_only", "log_head_then_nul"])
+@pytest.mark.parametrize("chunked", [False, True], ids=["in_memory", "chunked"])
+def test_2gb_of_nul_bytes_in_process(tmp_path, capsys, head, chunked):
+    # The same file through main() in this process, both reading paths (the
+    # subprocess variant above also measures memory). Fails unless it is refused
+    # with one line in under 5 s (reading it whole takes longer, see above).
+    import time
+
+    path = _sparse_nul_file(tmp_path / "zeros.csv", 2 * 2**30, head)
+    extra = ["--chunk-samples", "1000"] if chunked else []
+    begin = time.perf_counter()
+    proc = _run_in_process([path, "--solver", "newton-euler", "--out", tmp_path / "out", *extra], capsys)
+    assert time.perf_counter() - begin < 5.0
+    _check_one_line(proc.returncode, proc.stdout, proc.stderr, path,
+                    [f"binary file (NUL byte at byte offset {len(head)}), not a CSV log"])
+
+
+def _fifo(tmp_path):
+    path = tmp_path / "a_fifo.csv"
+    os.mkfifo(path)
+    return path, "not a regular file (a FIFO)"
+
+
+def _dev_zero(tmp_path):
+    return Path("/dev/zero"), "not a regular file (a character device)"
+
+
+_POSIX = pytest.mark.skipif(not hasattr(os, "mkfifo") or not os.path.exists("/dev/zero"),
+                            reason="needs os.mkfifo and /dev/zero")
+
+
+@_POSIX
+def test_devices_and_fifos_are_refused_before_reading(tmp_path):
+    # /dev/zero as a log was read until memory ran out; a FIFO without a writer blocks
+    # in open() for ever. Both in one zmp-analyze run (one line per log). Fails unless
+    # each is refused with one line naming the file and its kind, exit 2, within the
+    # subprocess timeout of 60 s (a hang or an unbounded read hits it; a refusal
+    # takes the interpreter start-up, 1-5 s).
+    (zero, zero_kind), (fifo, fifo_kind) = _dev_zero(tmp_path), _fifo(tmp_path)
+    proc = subprocess.run(_cli_command() + [str(zero), str(fifo), "--solver", "newton-euler", "--out",
+                                            str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stdout == "" and "Traceback" not in proc.stderr
+    assert proc.stderr.splitlines() == [
+        f"zmp-analyze: {path}: {kind}, not a log file: save the log to a file first"
+        for path, kind in ((zero, zero_kind), (fifo, fifo_kind))]
+    assert not (tmp_path / "out").exists()
+
+
+@_POSIX
+@pytest.mark.parametrize("make", [_dev_zero, _fifo], ids=["dev_zero", "fifo"])
+@pytest.mark.parametrize("chunked", [False, True], ids=["in_memory", "chunked"])
+def test_devices_and_fifos_are_refused_in_process(tmp_path, capsys, make, chunked):
+    # Both reading paths in this process, with an alarm after 20 s so that a read
+    # without end or a blocking open fails the test instead of hanging it.
+    import signal
+
+    path, piece = make(tmp_path)
+    extra = ["--chunk-samples", "1000"] if chunked else []
+
+    def hung(signum, frame):
+        raise TimeoutError("reading did not stop")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(20)
+    try:
+        proc = _run_in_process([path, "--solver", "newton-euler", "--out", tmp_path / "out", *extra], capsys)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    _check_one_line(proc.returncode, proc.stdout, proc.stderr, path,
+                    [f"{path}: {piece}, not a log file"])
+
+
+def test_memory_error_while_reading_is_one_line(tmp_path, monkeypatch, capsys):
+    # A log too large for the memory left (simulated: the cell split raises
+    # MemoryError, as it does under a memory limit). Fails if the MemoryError escapes
+    # as a traceback instead of one line naming the file, exit 2, on either path.
+    from zmp_analysis import logs
+
+    def no_memory(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(logs, "_split_cells", no_memory)
+    monkeypatch.setattr(logs, "_csv_fields", no_memory)
+    for extra in ([], ["--chunk-samples", "1000"]):
+        proc = _run_in_process([BAD / "non_numeric_cell.csv", "--solver", "newton-euler",
+                                "--out", tmp_path / "out", *extra], capsys)
+        assert proc.returncode == 2, proc.stderr
+        assert proc.stderr.splitlines() == [
+            f"zmp-analyze: {BAD / 'non_numeric_cell.csv'}: not enough memory to read the log (0 MB)"
+            + ("" if extra else "; a long log is read in bounded memory by zmp_analysis.longlog "
+               "(zmp-analyze --chunk-samples N)")]
+
+
+@pytest.mark.parametrize("chars, problem", [
+    (100_000, "line 2: metadata 'notes': value of 100000 characters, longer than the 4096 allowed "
+              "(a pasted file or a corrupt line?)"),
+    (20_000_000, "line 2: no line break within 1048576 bytes from byte offset 13: not a CSV log "
+                 "(a line of a log is at most 1048576 bytes)"),
+], ids=["100k", "20M"])
+def test_huge_metadata_value_is_refused_with_line_and_key(tmp_path, capsys, chars, problem):
+    # A metadata value of 200 MB (a file pasted into the header) became a 200 MB report
+    # page. Fails unless the CLI refuses such a value with one line naming file and
+    # line (and the key, while the line is under MAX_LINE_BYTES; beyond it the line
+    # limit refuses it first, at the line's start + 1 MiB, without reading the rest),
+    # on both reading paths, and writes nothing. Line 2 starts at byte 13, after
+    # "# robot: pr1\n" (counted by hand in valid_small.csv).
+    lines = VALID_LOG.read_text().splitlines()
+    lines.insert(1, "# notes: " + "x" * chars)
+    path = tmp_path / "huge_metadata.csv"
+    path.write_text("\n".join(lines) + "\n")
+    for extra in ([], ["--chunk-samples", "1000"]):
+        proc = _run_in_process([path, "--solver", "newton-euler", "--out", tmp_path / "out", *extra], capsys)
+        assert proc.returncode == 2, proc.stderr
+        assert proc.stderr.splitlines() == [f"zmp-analyze: {path}, {problem}"]
+    assert not (tmp_path / "out").exists()
+
+
+_BIDI = "\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069"
+
+
+def test_bidi_controls_in_metadata_do_not_reach_the_report_raw(tmp_path, capsys):
+    # A metadata value with a right-to-left override would display reversed text
+    # (and reorder what follows it) in report.html. Fails if any of the embedding,
+    # override or isolate controls appears raw in the page, or if it is not shown as
+    # its visible escape text instead.
+    from zmp_analysis.report import _esc
+
+    value = "run 7 " + _BIDI + " done"
+    log = LogData.from_frame(_log_frame(), {"operator": value})
+    path = write_log(log, tmp_path / "bidi.csv")
+    assert read_log(path).metadata["operator"] == value  # the log itself keeps the text
+    code = main([str(path), "--solver", "newton-euler", "--out", str(tmp_path / "out")])
+    assert code == 0, capsys.readouterr().err
+    page = (tmp_path / "out" / "bidi" / "report.html").read_text(encoding="utf-8")
+    assert not any(c in page for c in _BIDI)
+    assert "run 7 \\u202a\\u202b\\u202c\\u202d\\u202e\\u2066\\u2067\\u2068\\u2069 done" in page
+    # Hand-written expectation: escapes for the controls, HTML escaping as before.
+    assert _esc("a\u202e<b>:\u200f") == "a\\u202e&lt;b&gt;&#58;\\u200f"
+
+
+# --- a long log still being written ---------------------------------------------------
+
+def _growing_log(tmp_path, n=3000) -> Path:
+    return write_log(LogData.from_frame(_log_frame(n=n, step_s=0.001)), tmp_path / "growing.csv")
+
+
+def _append_rows(path: Path, rows: int = 50) -> None:
+    last = float(path.read_text().rstrip("\n").rsplit("\n", 1)[1].split(",")[0])
+    with open(path, "a") as fh:
+        for k in range(1, rows + 1):
+            fh.write(f"{last + 0.001 * k!r},0.0,5.0,5.0\n")
+
+
+def test_stream_refuses_a_log_appended_during_the_second_pass(tmp_path):
+    # A logger still writing while the chunked analysis reads: the reader used to stop
+    # at the validated rows and analyse the file as if complete (the change check sat
+    # after the last block, which a reader stopping at the rows it needs never asks
+    # for). Fails unless the block that completes the validated rows is refused.
+    from zmp_analysis import longlog
+
+    path = _growing_log(tmp_path)
+    stream = longlog.LogStream(path, block_bytes=4096)
+    rows = 0
+    blocks = stream.blocks()
+    rows += len(next(blocks))
+    _append_rows(path)
+    with pytest.raises(LogFormatError, match="file changed since it was validated") as info:
+        for block in blocks:
+            rows += len(block)
+            if rows >= stream.n_samples:
+                break  # as a reader that has all the rows it needs
+    assert str(info.value).startswith(f"{path}: file changed")
+    assert rows < stream.n_samples
+
+
+def test_stream_refuses_a_log_appended_between_passes_or_during_the_first(tmp_path):
+    # Fails unless a file grown after validation is refused at the first block of the
+    # next pass, and a file grown while it is validated is refused at once.
+    from zmp_analysis import longlog
+
+    path = _growing_log(tmp_path)
+    stream = longlog.LogStream(path, block_bytes=4096)
+    assert sum(len(b) for b in stream.blocks()) == stream.n_samples == 3000  # unchanged: read whole
+    _append_rows(path)
+    with pytest.raises(LogFormatError, match="file changed since it was validated"):
+        next(stream.blocks())
+
+    path = _growing_log(tmp_path / "..", n=3000)
+    appended = []
+
+    def progress(fraction):
+        if not appended:
+            appended.append(fraction)
+            _append_rows(path)
+
+    with pytest.raises(LogFormatError, match="file changed while it was being read"):
+        longlog.LogStream(path, block_bytes=4096, progress=progress)

@@ -467,3 +467,114 @@ def test_millisecond_times_become_exact_seconds(ms):
     # Exact: integer ms are exact doubles and one division by 1000 is correctly rounded,
     # as is Python's int/int true division used for the reference.
     assert log.time_s.tolist() == [k / 1000 for k in ms]
+
+
+# --- bounds on garbage input ---------------------------------------------------------
+
+from zmp_analysis import longlog  # noqa: E402
+from zmp_analysis.logs import MAX_LINE_BYTES, MAX_METADATA_CHARS, SNIFF_BYTES  # noqa: E402
+
+
+def _both_readers(path, block_sizes=(7, 4096, MAX_LINE_BYTES + 3)):
+    """read_log's outcome; fails unless the streamed reader's is the same at each block size."""
+    def outcome(fn):
+        try:
+            fn()
+            return "ok"
+        except LogFormatError as exc:
+            return str(exc)
+
+    ref = outcome(lambda: read_log(path))
+    for block_bytes in block_sizes:
+        got = outcome(lambda: list(longlog.LogStream(path, block_bytes=block_bytes).blocks()))
+        assert got == ref, block_bytes
+    return ref
+
+
+def _valid_lines():
+    return (DATA / "valid_small.csv").read_text().splitlines()
+
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n", "\r"], ids=["lf", "crlf", "cr"])
+def test_line_limit_is_where_the_constant_says(tmp_path, newline):
+    # The time cell of data row 1 (line 5) padded with zeros so that its line holds
+    # exactly MAX_LINE_BYTES bytes (still the same number), then one byte more. Fails
+    # unless the first reads as a log and the second is refused at line 5, at the byte
+    # MAX_LINE_BYTES after the line's start, by both readers, with any line break.
+    lines = _valid_lines()
+    row = lines[4].split(",")
+    row[0] = "0.0"
+    rest = "," + ",".join(row[1:])
+    start = sum(len(x) + len(newline) for x in lines[:4])
+    for length, ok in ((MAX_LINE_BYTES, True), (MAX_LINE_BYTES + 1, False)):
+        lines[4] = "0." + "0" * (length - 2 - len(rest)) + rest
+        assert len(lines[4]) == length
+        path = tmp_path / f"line_{length}.csv"
+        path.write_bytes(newline.join(lines).encode() + newline.encode())
+        # (7-byte blocks would copy the 1 MiB line 150,000 times: the carried line
+        # grows by concatenation, fine for real blocks of MBs.)
+        outcome = _both_readers(path, (4096, MAX_LINE_BYTES + 3))
+        if ok:
+            assert outcome == "ok"
+        else:
+            assert outcome == (f"{path}, line {5 if newline != chr(13) else 1}: no line break within "
+                               f"{MAX_LINE_BYTES} bytes from byte offset {start}: not a CSV log (a line "
+                               f"of a log is at most {MAX_LINE_BYTES} bytes)")
+
+
+@pytest.mark.parametrize("first, second, reported", [
+    (b"\x00", b"\xff", "binary file (NUL byte at byte offset {a}), not a CSV log"),
+    (b"\xff", b"\x00", "binary or non-UTF-8 file: invalid byte 0xff at byte offset {a}"),
+    (b"\xc3", b"\x00", "binary or non-UTF-8 file: invalid byte 0xc3 at byte offset {a}"),
+])
+def test_first_offending_byte_is_reported_whatever_the_blocks(tmp_path, first, second, reported):
+    # A NUL byte and a non-UTF-8 byte 100 kB apart (beyond the first SNIFF_BYTES
+    # block). Fails unless the earlier one is named, at its offset and line, by both
+    # readers and every block size (reading stops there, so a later one cannot win).
+    lines = _valid_lines()
+    head = ("\n".join(lines) + "\n").encode()
+    a = len(head) + 10
+    data = head + b"0" * 10 + first + b"1\n" * 50_000 + second + b"\n"
+    path = tmp_path / "two_defects.csv"
+    path.write_bytes(data)
+    assert a < SNIFF_BYTES < a + 100_000
+    assert _both_readers(path) == f"{path}, line {len(lines) + 1}: " + reported.format(a=a)
+
+
+def test_a_character_cut_off_at_the_end_of_the_file_is_reported(tmp_path):
+    # The first byte of a two-byte UTF-8 character as the file's last byte. Fails
+    # unless both readers name it (the incremental check must not drop it at the end).
+    data = (DATA / "valid_small.csv").read_bytes() + b"\xc3"
+    path = tmp_path / "cut.csv"
+    path.write_bytes(data)
+    lines = data.count(b"\n")
+    assert _both_readers(path) == (f"{path}, line {lines + 1}: binary or non-UTF-8 file: invalid byte 0xc3 "
+                                   f"at byte offset {len(data) - 1}")
+
+
+def test_metadata_limit_is_where_the_constant_says(tmp_path):
+    # Fails unless a metadata value (and a key) of exactly MAX_METADATA_CHARS
+    # characters reads, writes and reads back, and one character more is refused
+    # on reading (file, line, key, length) and on writing (file, key), so that
+    # write_log never writes what read_log refuses. Non-ASCII characters count once.
+    lines = _valid_lines()
+    for size, ok in ((MAX_METADATA_CHARS, True), (MAX_METADATA_CHARS + 1, False)):
+        for key, value in (("note", "é" * size), ("k" * size, "v")):
+            text = "\n".join([lines[0], f"# {key}: {value}", *lines[1:]]) + "\n"
+            path = tmp_path / "meta.csv"
+            path.write_text(text, encoding="utf-8")
+            samples = _frame()
+            if ok:
+                assert read_log(path).metadata[key] == value
+                written = write_log(LogData.from_frame(samples, {key: value}), tmp_path / "w.csv")
+                assert read_log(written).metadata == {key: value}
+                continue
+            message = _error_of(path)
+            assert message.startswith(f"{path}, line 2: metadata ")
+            assert f"{MAX_METADATA_CHARS + 1} characters" in message and f"the {MAX_METADATA_CHARS} allowed" in message
+            if key == "note":
+                assert "metadata 'note': value of" in message
+            with pytest.raises(LogFormatError, match="allowed"):
+                LogData.from_frame(samples, {key: value})
+            with pytest.raises(LogFormatError, match="allowed"):
+                write_log(LogData(LogData.from_frame(samples).samples, {key: value}), tmp_path / "w2.csv")
