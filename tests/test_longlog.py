@@ -313,7 +313,8 @@ CHUNK = 5000  # 24 chunks over 120 s: 23 boundaries, each inside or near a turn
 def ne_pair(turning, robot):
     log = varied(turning, 10)
     full = pipeline.analyze(log, robot, options=NE)
-    chunks = list(longlog.iter_trajectories(log, robot, chunk_samples=CHUNK))
+    # The chunked trajectories with the cutoff the whole log chose (auto).
+    chunks = list(longlog.iter_trajectories(log, robot, cutoff_hz=full.cutoff_hz, chunk_samples=CHUNK))
     ts = pd.concat(list(longlog.iter_timeseries(log, robot, NE, chunk_samples=CHUNK)))
     return full, chunks, ts
 
