@@ -673,9 +673,12 @@ _FILE_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block dev
                (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
 
 
+_O_NONBLOCK = getattr(os, "O_NONBLOCK", 0)  # POSIX; Windows has no FIFOs to open
+
+
 def _nonblocking(path, flags):
     # Opening a FIFO without O_NONBLOCK waits for a writer, possibly for ever.
-    return os.open(path, flags | os.O_NONBLOCK)
+    return os.open(path, flags | _O_NONBLOCK)
 
 
 def _open_log(path, label: str):
@@ -697,7 +700,8 @@ def _open_log(path, label: str):
             kind = next((name for test, name in _FILE_KINDS if test(mode)), "not a plain file")
             raise _error(label, f"not a regular file ({kind}), not a log file: save the log "
                          "to a file first")
-        os.set_blocking(fh.fileno(), True)
+        if _O_NONBLOCK:
+            os.set_blocking(fh.fileno(), True)
     except BaseException:
         fh.close()
         raise
