@@ -11,6 +11,11 @@ the former. A directory replaces an existing one in a single atomic step
 directory is first moved aside to ``.<name>.old-<same digits>``, and if the
 writer dies between the two renames, :func:`clean_stale` puts the old
 directory back.
+
+It also holds what worker processes need to end with their parent
+(:func:`init_worker`, :func:`stop_processes`) and the termination signals
+turned into an exception (:class:`Interrupted`, :func:`interruptible`): a
+process ending on a signal removes the temporaries it was writing.
 """
 
 from __future__ import annotations
@@ -22,6 +27,10 @@ import functools
 import os
 import re
 import shutil
+import signal
+import sys
+import threading
+import time
 import uuid
 from pathlib import Path
 
@@ -30,7 +39,8 @@ try:
 except ImportError:  # not POSIX: no locks, and nothing is ever taken for stale
     fcntl = None
 
-__all__ = ["TEMP_PATTERN", "atomic_dir", "clean_stale", "replace_dir", "write_atomic", "write_synced"]
+__all__ = ["TEMP_PATTERN", "Interrupted", "atomic_dir", "clean_stale", "init_worker", "interruptible",
+           "raise_if_interrupted", "replace_dir", "stop_processes", "write_atomic", "write_synced"]
 
 #: Names of temporary entries: ``.<name>.tmp-<token>`` (work in progress, or
 #: the previous version after a swap) and ``.<name>.old-<token>`` (the
@@ -39,6 +49,24 @@ TEMP_PATTERN = re.compile(r"^\.(?P<name>.+)\.(?P<kind>tmp|old)-(?P<token>[0-9a-f
 
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
+
+
+# Temporaries this process is writing, each with the pid that created it (a
+# forked child inherits the dict but must not remove its parent's entries).
+_OWN_TEMPS: dict[str, int] = {}
+
+
+def _forget(path: Path) -> None:
+    _OWN_TEMPS.pop(str(path), None)
+
+
+def remove_own_temporaries() -> None:
+    """Remove the temporaries this process created and has not finished (on a signal)."""
+    pid = os.getpid()
+    for path, owner in list(_OWN_TEMPS.items()):
+        if owner == pid:
+            _remove(Path(path))
+            _OWN_TEMPS.pop(path, None)
 
 
 def _temp_path(parent: Path, name: str, kind: str = "tmp", token: str | None = None) -> Path:
@@ -73,10 +101,12 @@ def _new_temp(parent: Path, name: str, directory: bool) -> tuple[Path, int]:
             fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_CLOEXEC", 0))
         else:
             fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o600)
+        _OWN_TEMPS[str(path)] = os.getpid()
         _lock(fd, wait=True)
         # A cleaner may have claimed and removed the entry before the lock was taken.
         if _same_inode(path, fd):
             return path, fd
+        _forget(path)
         os.close(fd)
 
 
@@ -93,6 +123,7 @@ def _claim(path: Path) -> int | None:
 
 
 def _remove(path: Path) -> None:
+    """Remove a file, a symlink (not what it points to) or a directory tree."""
     if path.is_dir() and not path.is_symlink():
         shutil.rmtree(path, ignore_errors=True)
     else:
@@ -128,6 +159,12 @@ def clean_stale(directory: str | os.PathLike, name: str | None = None) -> list[s
         if m is None or (name is not None and m["name"] != name):
             continue
         path = directory / entry
+        if m["kind"] == "tmp" and path.is_symlink():
+            # A symlinked report directory swapped out of place by a writer
+            # killed before removing it; nobody locks a link.
+            _remove(path)
+            done.append(entry)
+            continue
         if m["kind"] == "tmp":
             fd = _claim(path)
             if fd is None:
@@ -209,6 +246,8 @@ def replace_dir(new: str | os.PathLike, target: str | os.PathLike) -> Path:
     """
     new, target = Path(new), Path(target)
     while True:
+        if os.path.lexists(target) and not target.is_symlink() and not target.is_dir():
+            raise FileExistsError(errno.EEXIST, "exists and is not a directory, not replaced", str(target))
         if not os.path.lexists(target):
             try:
                 os.rename(new, target)
@@ -224,7 +263,7 @@ def replace_dir(new: str | os.PathLike, target: str | os.PathLike) -> Path:
                 continue  # the target went away meanwhile
             raise
         if swapped:
-            shutil.rmtree(new, ignore_errors=True)  # now the previous version
+            _remove(new)  # now the previous version (a symlink is unlinked, not followed)
             break
         m = TEMP_PATTERN.match(new.name)
         old = _temp_path(target.parent, target.name, "old", m["token"] if m else None)
@@ -234,7 +273,7 @@ def replace_dir(new: str | os.PathLike, target: str | os.PathLike) -> Path:
         except BaseException:
             os.rename(old, target)
             raise
-        shutil.rmtree(old, ignore_errors=True)
+        _remove(old)
         break
     _fsync_dir(target.parent)
     return target
@@ -258,11 +297,15 @@ def atomic_dir(target: str | os.PathLike, mode: int = 0o755):
         yield tmp
         os.fsync(fd)
         replace_dir(tmp, target)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise _naming_target(exc, tmp, target) from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     finally:
         os.close(fd)
+        _forget(tmp)
 
 
 def write_synced(path: str | os.PathLike, data: bytes | str) -> Path:
@@ -315,8 +358,168 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
             os.fsync(fh.fileno())
             os.chmod(tmp, mode)
             os.replace(tmp, target)  # still locked, so no cleaner takes it meanwhile
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise _naming_target(exc, tmp, target) from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+    finally:
+        _forget(tmp)
     return target
+
+
+def _naming_target(exc: OSError, tmp: Path, target: Path) -> OSError:
+    """``exc`` with the final path in place of the hidden temporary (or of no name).
+
+    A full disk (ENOSPC from a write or fsync) names no file, and a refused
+    rename names the temporary; the user knows only the target.
+    """
+    if exc.errno is None:
+        return exc
+    name = exc.filename
+    if name is None:
+        name = str(target)
+    else:
+        text, prefix = os.fsdecode(name), str(tmp)
+        if text == prefix or text.startswith(prefix + os.sep):
+            name = str(target) + text[len(prefix):]
+    return OSError(exc.errno, exc.strerror, name)  # the errno's subclass (PermissionError, ...)
+
+
+# --- ending with the parent -------------------------------------------------
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT, SIGTERM or SIGHUP received by the main process.
+
+    A :class:`KeyboardInterrupt`, so every cleanup that runs on Ctrl-C runs
+    on the other signals too. ``signum`` gives the exit status ``128 + signum``.
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
+#: Signals that end a run: Ctrl-C, ``kill``, a closed terminal.
+TERMINATING_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+# The signal received under interruptible(), kept in case library code
+# swallows the exception (scipy's import-time docstring processing catches
+# everything): raise_if_interrupted() raises it again at the next checkpoint.
+_RECEIVED: int | None = None
+
+
+def _raise_interrupted(signum, frame):
+    global _RECEIVED
+    # Further signals while the run winds down are ignored: the cleanup is
+    # bounded, and a second Ctrl-C must not cut it short with a traceback.
+    for sig in TERMINATING_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    _RECEIVED = signum
+    raise Interrupted(signum)
+
+
+def raise_if_interrupted() -> None:
+    """Raise :class:`Interrupted` if a signal was received under :func:`interruptible`
+    (a checkpoint for loops, in case the first exception was swallowed)."""
+    if _RECEIVED is not None:
+        raise Interrupted(_RECEIVED)
+
+
+@contextlib.contextmanager
+def interruptible():
+    """While the block runs, SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted`.
+
+    Only in the main thread (elsewhere signals cannot be handled); the
+    previous handlers are restored afterwards.
+    """
+    global _RECEIVED
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in TERMINATING_SIGNALS}
+    _RECEIVED = None
+    try:
+        for sig in TERMINATING_SIGNALS:
+            if previous[sig] is not signal.SIG_IGN:  # e.g. SIGHUP under nohup stays ignored
+                signal.signal(sig, _raise_interrupted)
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        _RECEIVED = None
+
+
+_PR_SET_PDEATHSIG = 1
+
+#: Seconds between a worker's checks that its parent is alive.
+PARENT_CHECK_S = 0.25
+
+
+def _worker_exit(signum, frame):
+    remove_own_temporaries()
+    os._exit(128 + signum)
+
+
+def _set_parent_death_signal(signum: int) -> None:
+    """Linux: have the kernel send ``signum`` to this process when its parent thread dies."""
+    if not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(OSError, AttributeError, TypeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signum, 0, 0, 0)
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        time.sleep(PARENT_CHECK_S)
+        if os.getppid() != parent_pid:
+            os.kill(os.getpid(), signal.SIGTERM)
+            return
+
+
+def init_worker(parent_pid: int) -> None:
+    """Set up a worker process so that it ends with its parent ``parent_pid``.
+
+    SIGINT is ignored (a Ctrl-C reaches the whole process group; the parent
+    decides, and stops its workers). SIGTERM and SIGHUP remove the
+    temporaries the worker is writing and exit ``128 + signum`` at once,
+    without a traceback. The worker gets SIGTERM when its parent dies, even
+    of SIGKILL: from the kernel on Linux (``PR_SET_PDEATHSIG``), and from a
+    watcher thread that sees ``os.getppid()`` change (other systems, and a
+    parent that died before this call).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _worker_exit)
+    _set_parent_death_signal(signal.SIGTERM)
+    if os.getppid() != parent_pid:
+        _worker_exit(signal.SIGTERM, None)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="zmp-parent-watch", daemon=True).start()
+
+
+def stop_processes(processes, grace_s: float = 1.0) -> None:
+    """Terminate ``processes`` (``multiprocessing`` processes) and reap them.
+
+    SIGTERM first, so that each removes its temporaries; SIGKILL for any
+    still alive after ``grace_s`` [s].
+    """
+    processes = [p for p in processes if p is not None]
+    for p in processes:
+        with contextlib.suppress(Exception):
+            if p.is_alive():
+                p.terminate()
+    deadline = time.monotonic() + grace_s
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.join(max(0.0, deadline - time.monotonic()))
+    for p in processes:
+        with contextlib.suppress(Exception):
+            if p.is_alive():
+                p.kill()
+            p.join(1.0)

@@ -16,12 +16,20 @@ model, so nothing unpicklable (and no exudyn object) crosses a process
 boundary. ``summary.csv`` is deterministic: rows sorted by report name, no
 wall-clock quantities, so the same batch gives the same file whatever the
 number of workers.
+
+An interrupted batch (Ctrl-C, SIGTERM, SIGHUP) stops at once: no new log is
+started, the workers are terminated (they also end by themselves when the
+main process dies), the temporaries of unfinished reports are removed, and
+neither ``index.html`` nor ``summary.csv`` is written; the reports already
+complete stay. On a dask cluster the batch's futures are cancelled.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import glob
+import hashlib
 import io
 import math
 import multiprocessing
@@ -29,20 +37,33 @@ import multiprocessing.connection
 import os
 import signal
 import sys
+import time
 import uuid
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ._files import clean_stale, write_atomic
+from ._files import clean_stale, init_worker, raise_if_interrupted, stop_processes, write_atomic
 from .errors import ZmpError, one_line
 from .events import FLAG_KINDS, find_events, summary
 from .pipeline import AnalysisOptions, analyze
 from .report import _CSS, _esc, _mm, _num, _safe_name, write_report
 from .robot import load_robot
 
-__all__ = ["SUMMARY_COLUMNS", "LogOutcome", "BatchResult", "expand_paths", "process_log", "run_batch"]
+__all__ = ["SUMMARY_COLUMNS", "DEFAULT_SCHEDULER_TIMEOUT_S", "LogOutcome", "BatchResult", "expand_paths",
+           "process_log", "report_names", "run_batch"]
+
+#: Seconds a dask batch waits for a worker to join (at the start, and after
+#: every worker was lost) before it gives up.
+DEFAULT_SCHEDULER_TIMEOUT_S = 30.0
+
+#: Seconds allowed to connect to a dask scheduler (an unreachable address is
+#: reported after this long, not after dask's default 30 s).
+SCHEDULER_CONNECT_TIMEOUT_S = 5.0
+
+#: Names in a batch output directory that are not reports.
+RESERVED_NAMES = frozenset({"index.html", "summary.csv"})
 
 #: Columns of ``summary.csv``, in order.
 SUMMARY_COLUMNS = (
@@ -189,12 +210,16 @@ class BatchResult:
         return "\n".join(lines)
 
 
-def expand_paths(specs) -> list[Path]:
+def expand_paths(specs, exclude_dir=None) -> list[Path]:
     """Log files named by paths, directories (their ``*.csv``) and glob patterns.
 
     Parameters
     ----------
     specs : path or iterable of paths/patterns
+    exclude_dir : path, optional
+        A batch output directory: its ``summary.csv`` and the files of its
+        report directories are not taken from directories and patterns (a
+        file named explicitly still is).
 
     Returns
     -------
@@ -210,17 +235,29 @@ def expand_paths(specs) -> list[Path]:
         specs = [specs]
     seen: set[Path] = set()
     out: list[Path] = []
+    own = Path(exclude_dir).resolve() if exclude_dir is not None else None
+
+    def is_output(p: Path) -> bool:
+        if own is None:
+            return False
+        r = p.resolve()
+        if r == own / "summary.csv":
+            return True
+        # A report directory's timeseries.csv, under a recursive pattern.
+        return r.parent.parent == own and (r.parent / "report.html").is_file()
+
     for spec in specs:
         text = str(spec)
         path = Path(text)
         if path.is_dir():
-            found = sorted(p for p in path.glob("*.csv") if p.is_file())
+            found = sorted(p for p in path.glob("*.csv") if p.is_file() and not is_output(p))
             if not found:
                 raise FileNotFoundError(f"batch: directory {text} contains no *.csv log")
         elif path.is_file():
             found = [path]
         elif _GLOB_CHARS & set(text):
-            found = sorted(Path(p) for p in glob.glob(text, recursive=True) if Path(p).is_file())
+            found = sorted(Path(p) for p in glob.glob(text, recursive=True)
+                           if Path(p).is_file() and not is_output(Path(p)))
             if not found:
                 raise FileNotFoundError(f"batch: pattern {text!r} matches no file")
         else:
@@ -233,14 +270,47 @@ def expand_paths(specs) -> list[Path]:
     return out
 
 
-def _unique_names(paths: list[Path]) -> list[str]:
-    names, used = [], set()
+def _report_stem(stem: str) -> str:
+    """A directory name for a log's stem: the stem itself if it is made of
+    ASCII letters, digits, ``.``, ``_`` and ``-`` only; else the stem with the
+    other characters replaced by ``_`` and 8 hex digits of the stem's SHA-1
+    appended, so that stems differing only in those characters (``café``,
+    ``cafè``) keep distinct names."""
+    safe = _safe_name(stem)
+    if safe == stem:
+        return safe
+    digest = hashlib.sha1(stem.encode("utf-8", "surrogateescape")).hexdigest()[:8]
+    return f"{safe}-{digest}"
+
+
+def report_names(paths, reserved=RESERVED_NAMES) -> list[str]:
+    """Report directory names for ``paths``, distinct from each other and from ``reserved``.
+
+    Each is the log's stem (made safe by :func:`_report_stem`); a name taken
+    by an earlier log (two ``run.csv`` in different directories) or reserved
+    (``index.html``, ``summary.csv``) gets ``-2``, ``-3``, ... appended.
+    Names are compared case-insensitively, so that no two reports share a
+    directory on a case-insensitive file system.
+
+    Parameters
+    ----------
+    paths : iterable of path
+        Log files, in the order their names are given out.
+    reserved : iterable of str
+        Names no report may take.
+
+    Returns
+    -------
+    list of str
+        One name per path, in order.
+    """
+    names, used = [], {r.casefold() for r in reserved}
     for p in paths:
-        base = _safe_name(p.stem)
+        base = _report_stem(Path(p).stem)
         name, k = base, 2
-        while name in used:
+        while name.casefold() in used:
             name, k = f"{base}-{k}", k + 1
-        used.add(name)
+        used.add(name.casefold())
         names.append(name)
     return names
 
@@ -271,7 +341,7 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
         class name so it is not mistaken for a bad log.
     """
     path = Path(path)
-    name = name or _safe_name(path.stem)
+    name = name or _report_stem(path.stem)
     try:
         robot = load_robot(robot_path)
         analysis = analyze(path, robot=robot, options=options or AnalysisOptions())
@@ -329,8 +399,9 @@ def _worker_died(args, exitcode) -> LogOutcome:
 _STARTED = None
 
 
-def _init_pool_worker(started) -> None:
+def _init_pool_worker(started, parent_pid: int) -> None:
     global _STARTED
+    init_worker(parent_pid)
     _STARTED = started
 
 
@@ -339,7 +410,8 @@ def _pool_task(slot: int, args) -> LogOutcome:
     return process_log(*args)
 
 
-def _isolated_task(conn, args) -> None:
+def _isolated_task(conn, args, parent_pid: int) -> None:
+    init_worker(parent_pid)
     outcome = process_log(*args)
     conn.send(outcome)
     conn.close()
@@ -352,10 +424,12 @@ def _run_isolated(tasks, indices, jobs: int, ctx, on_done) -> None:
     running: dict = {}
     try:
         while queue or running:
+            raise_if_interrupted()
             while queue and len(running) < jobs:
                 i = queue.pop(0)
                 recv, send = ctx.Pipe(duplex=False)
-                proc = ctx.Process(target=_isolated_task, args=(send, tasks[i]), name=f"zmp-{tasks[i][4]}")
+                proc = ctx.Process(target=_isolated_task, args=(send, tasks[i], os.getpid()),
+                                   name=f"zmp-{tasks[i][4]}")
                 proc.start()
                 send.close()
                 running[recv] = (i, proc)
@@ -371,14 +445,17 @@ def _run_isolated(tasks, indices, jobs: int, ctx, on_done) -> None:
                 proc.join()
                 on_done(outcome if outcome is not None else _worker_died(tasks[i], proc.exitcode))
     finally:
-        for recv, (_, proc) in running.items():
-            proc.kill()
-            proc.join()
+        stop_processes([proc for _, proc in running.values()])
+        for recv in running:
             recv.close()
 
 
 def _run_pool(tasks, jobs: int, ctx, on_done) -> None:
     """Run the tasks on process pools, surviving workers that die.
+
+    Tasks are submitted as workers free up (``jobs`` in flight), so an
+    interrupt has little to cancel: on any exception (KeyboardInterrupt
+    included) the pool's workers are terminated before it propagates.
 
     When a worker dies, ``ProcessPoolExecutor`` fails every unfinished
     future. Results already received are kept; tasks that no worker had
@@ -391,26 +468,43 @@ def _run_pool(tasks, jobs: int, ctx, on_done) -> None:
     while pending:
         started = ctx.RawArray("l", len(pending))
         unfinished = []
-        with ProcessPoolExecutor(
-            max_workers=min(jobs, len(pending)), mp_context=ctx, initializer=_init_pool_worker, initargs=(started,)
-        ) as pool:
-            futures = {}
-            for slot, i in enumerate(pending):
-                try:
-                    futures[pool.submit(_pool_task, slot, tasks[i])] = (slot, i)
-                except BrokenProcessPool:
-                    unfinished.extend((s, j) for s, j in enumerate(pending[slot:], start=slot))
+        pool = ProcessPoolExecutor(
+            max_workers=min(jobs, len(pending)), mp_context=ctx, initializer=_init_pool_worker,
+            initargs=(started, os.getpid()),
+        )
+        try:
+            queue = list(enumerate(pending))
+            queue.reverse()
+            futures: dict = {}
+            broken = False
+            while queue or futures:
+                raise_if_interrupted()
+                while queue and not broken and len(futures) < jobs:
+                    slot, i = queue.pop()
+                    try:
+                        futures[pool.submit(_pool_task, slot, tasks[i])] = (slot, i)
+                    except BrokenProcessPool:
+                        queue.append((slot, i))
+                        broken = True
+                if not futures:
                     break
-            for fut in as_completed(futures):
-                slot, i = futures[fut]
-                try:
-                    outcome = fut.result()
-                except BrokenProcessPool:
-                    unfinished.append((slot, i))
-                    continue
-                except Exception as exc:  # e.g. a result that does not unpickle
-                    outcome = _worker_failed(tasks[i], exc)
-                on_done(outcome)
+                done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    slot, i = futures.pop(fut)
+                    try:
+                        outcome = fut.result()
+                    except BrokenProcessPool:
+                        unfinished.append((slot, i))
+                        broken = True
+                        continue
+                    except Exception as exc:  # e.g. a result that does not unpickle
+                        outcome = _worker_failed(tasks[i], exc)
+                    on_done(outcome)
+            unfinished.extend(queue)
+        except BaseException:
+            _abort_pool(pool)
+            raise
+        pool.shutdown(wait=True)
         unfinished.sort()
         suspects = [i for slot, i in unfinished if started[slot]]
         fresh = [i for slot, i in unfinished if not started[slot]]
@@ -420,31 +514,98 @@ def _run_pool(tasks, jobs: int, ctx, on_done) -> None:
         pending = fresh
 
 
-def _dask(scheduler, tasks, on_done):
+def _abort_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what a pool has not started and terminate its workers now."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    stop_processes(processes)
+
+
+def _dask_client(scheduler, timeout_s: float):
+    """A connected client and whether it is ours to close; a worker must join within ``timeout_s`` [s]."""
     try:
         import distributed
     except ImportError as exc:
         raise ZmpError(
             "batch: --scheduler needs dask.distributed; install it with pip install 'zmp_analysis[distributed]'"
         ) from exc
-    own = not isinstance(scheduler, distributed.Client)
-    client = distributed.Client(scheduler) if own else scheduler
+    if isinstance(scheduler, distributed.Client):
+        client, own = scheduler, False
+    else:
+        try:
+            client = distributed.Client(
+                scheduler, timeout=min(timeout_s, SCHEDULER_CONNECT_TIMEOUT_S)
+            )
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ZmpError(f"batch: cannot reach the dask scheduler {scheduler}: {one_line(exc)}") from None
+        own = True
+    try:
+        client.wait_for_workers(1, timeout=timeout_s)
+    except (TimeoutError, OSError) as exc:
+        if own:
+            client.close()
+        raise ZmpError(
+            f"batch: no dask worker joined the scheduler {client.scheduler.address} within {timeout_s:g} s "
+            f"(--scheduler-timeout)"
+        ) from exc
+    except BaseException:
+        if own:
+            client.close()
+        raise
+    return client, own
+
+
+def _dask(client, own: bool, tasks, on_done, timeout_s: float):
+    """Run the tasks on a dask cluster; give up when it has had no worker for ``timeout_s`` [s]."""
+    import distributed
+
+    futures = {}
     try:
         tag = uuid.uuid4().hex[:8]
-        futures = {}
         for args in tasks:
             fut = client.submit(process_log, *args, key=f"zmp-{args[4]}-{tag}", pure=False)
             futures[fut] = args
-        for fut in distributed.as_completed(list(futures)):
-            args = futures[fut]
-            try:
-                outcome = fut.result()
-            except Exception as exc:  # worker lost, task cancelled
-                outcome = _worker_failed(args, exc)
-            on_done(outcome)
+        pending = set(futures)
+        no_worker_since = None
+        while pending:
+            raise_if_interrupted()
+            done, pending = _dask_wait(distributed, pending, 1.0)
+            for fut in done:
+                args = futures[fut]
+                try:
+                    outcome = fut.result()
+                except Exception as exc:  # worker lost, task cancelled
+                    outcome = _worker_failed(args, exc)
+                on_done(outcome)
+            if done or not pending:
+                no_worker_since = None
+                continue
+            if client.scheduler_info().get("workers"):
+                no_worker_since = None
+            elif no_worker_since is None:
+                no_worker_since = time.monotonic()
+            elif time.monotonic() - no_worker_since > timeout_s:
+                raise ZmpError(
+                    f"batch: the dask cluster has had no worker for {timeout_s:g} s (--scheduler-timeout); "
+                    f"{len(pending)} log(s) not analysed"
+                )
+    except BaseException:
+        # Interrupted or given up: nothing of this batch may go on writing reports.
+        with contextlib.suppress(Exception):
+            client.cancel(list(futures), force=True)
+        raise
     finally:
         if own:
-            client.close()
+            with contextlib.suppress(Exception):
+                client.close(timeout=2)
+
+
+def _dask_wait(distributed, pending, timeout_s: float):
+    try:
+        done, not_done = distributed.wait(list(pending), timeout=timeout_s, return_when="FIRST_COMPLETED")
+    except (TimeoutError, distributed.TimeoutError):
+        return set(), set(pending)
+    return set(done), set(not_done)
 
 
 def run_batch(
@@ -456,6 +617,7 @@ def run_batch(
     progress: bool = True,
     robot_path=None,
     mp_context=None,
+    scheduler_timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S,
 ) -> BatchResult:
     """Analyse many logs and write their reports, an ``index.html`` and a ``summary.csv``.
 
@@ -464,7 +626,8 @@ def run_batch(
     paths : path, pattern, or iterable of them
         Log files, directories (their ``*.csv``) and glob patterns.
     out_dir : path
-        Output directory (created if missing): ``<name>/report.html`` per log,
+        Output directory (created if missing, once the work can start):
+        ``<name>/report.html`` per log (names from :func:`report_names`),
         ``index.html`` and ``summary.csv``.
     options : AnalysisOptions, optional
         Analysis options and flag thresholds for every log.
@@ -486,6 +649,11 @@ def run_batch(
     mp_context : multiprocessing context, optional
         Start method of the worker processes with ``jobs > 1`` (default
         multiprocessing's default).
+    scheduler_timeout_s : float, default DEFAULT_SCHEDULER_TIMEOUT_S
+        With ``scheduler``: how long [s] to wait for a worker to join, at the
+        start and whenever the cluster has lost all its workers, before
+        failing with a :class:`ZmpError`. Connecting to the scheduler itself
+        is given at most :data:`SCHEDULER_CONNECT_TIMEOUT_S`.
 
     Returns
     -------
@@ -496,17 +664,24 @@ def run_batch(
     FileNotFoundError
         A path or pattern matches no file.
     ZmpError
-        ``scheduler`` given but dask.distributed is not installed.
+        ``scheduler`` given but dask.distributed is not installed, the
+        scheduler cannot be reached or has no worker in time, or ``out_dir``
+        is not a directory.
     ValueError
         ``jobs < 1``.
+    KeyboardInterrupt
+        Interrupted (:class:`zmp_analysis._files.Interrupted` for SIGTERM and
+        SIGHUP under :func:`zmp_analysis._files.interruptible`): the workers
+        are stopped, unfinished reports' temporaries removed, and no index
+        written.
     """
     if int(jobs) != jobs or jobs < 1:
         raise ValueError(f"batch: jobs must be a positive integer, got {jobs!r}")
-    files = expand_paths(paths)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    clean_stale(out)  # what a killed earlier run left under temporary names
-    names = _unique_names(files)
+    if os.path.lexists(out) and not out.is_dir():
+        raise ZmpError(f"batch: output directory {out} exists and is not a directory")
+    files = expand_paths(paths, exclude_dir=out)
+    names = report_names(files)
     options = options or AnalysisOptions()
     if (jobs > 1 or scheduler is not None) and options.replay_jobs > 1:
         # The logs already run side by side: one process per replay.
@@ -517,9 +692,20 @@ def run_batch(
     tasks = [(str(p.resolve()), out_abs, options, robot_arg, n) for p, n in zip(files, names)]
 
     outcomes: list[LogOutcome] = []
+    # A cluster is checked before anything is created: a batch that cannot
+    # start leaves no empty output directory behind.
+    client, own_client = _dask_client(scheduler, scheduler_timeout_s) if scheduler is not None else (None, False)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        clean_stale(out)  # what a killed earlier run left under temporary names
+    except BaseException:
+        if own_client:
+            client.close()
+        raise
     bar = _progress(len(tasks), progress)
 
     def done(outcome: LogOutcome):
+        raise_if_interrupted()
         outcomes.append(outcome)
         if bar is not None:
             bar.update(1)
@@ -527,14 +713,19 @@ def run_batch(
                 bar.write(f"failed {outcome.name}: {outcome.error}", file=sys.stderr)
 
     try:
-        if scheduler is not None:
-            _dask(scheduler, tasks, done)
+        if client is not None:
+            _dask(client, own_client, tasks, done, scheduler_timeout_s)
         elif jobs == 1 or len(tasks) <= 1:
             for args in tasks:
                 done(process_log(*args))
         else:
             ctx = mp_context if mp_context is not None else multiprocessing.get_context()
             _run_pool(tasks, int(jobs), ctx, done)
+    except KeyboardInterrupt:
+        # The workers are stopped; what they left half-written goes now
+        # rather than at the next run (their locks died with them).
+        clean_stale(out)
+        raise
     finally:
         if bar is not None:
             bar.close()

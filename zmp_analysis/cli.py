@@ -4,7 +4,9 @@ A thin argparse wrapper around the library: it parses arguments, calls
 pipeline/batch/simulate/control/robot functions and maps errors to exit codes.
 
 Exit codes: 0 success; 1 a log failed in a batch, or a flag was raised with
-``--fail-on-flag``; 2 bad input or usage (one line on stderr, no traceback).
+``--fail-on-flag``; 2 bad input or usage (one line on stderr, no traceback);
+130, 143, 129 interrupted by SIGINT (Ctrl-C), SIGTERM, SIGHUP (one line on
+stderr; worker processes stopped, no half-written output left).
 """
 
 from __future__ import annotations
@@ -150,14 +152,22 @@ def _cmd_analyze(argv) -> int:
     from .report import write_report
     from .robot import load_robot
 
+    from .batch import report_names
+
     options = _options(args, default_replay_jobs=max(1, min(os.cpu_count() or 1, MAX_DEFAULT_REPLAY_JOBS)))
+    _check_out_dir(args.out)
     robot = load_robot(args.robot)
+    # Two logs with one stem (a/run.csv, b/run.csv) get two reports, as in a batch.
+    names = report_names(args.logs)
     # A log no motion of the robot can produce (roll beyond 90°, wheel rates past
     # the drive's limit, a time column in the wrong unit, a gap too long to
     # interpolate across for the cutoff in use) is bad input, not a result.
     limits = physical_limits(options)
     status = EXIT_OK
-    for path in args.logs:
+    from ._files import raise_if_interrupted
+
+    for path, name in zip(args.logs, names):
+        raise_if_interrupted()
         bar = _progress_bar(Path(path).name)
         last = [0]
 
@@ -172,13 +182,13 @@ def _cmd_analyze(argv) -> int:
             if args.chunk_samples is not None or longlog.is_long_log(path):
                 analysis, events, report_dir = longlog.write_long_report(
                     path, args.out, robot=robot, options=options, chunk_samples=args.chunk_samples,
-                    progress=progress,
+                    progress=progress, name=name,
                 )
             else:
                 log = read_log(path, limits=limits)
                 analysis = analyze(log, robot=robot, options=options, progress=progress)
                 events = find_events(analysis)
-                report_dir = write_report(analysis, events, args.out)
+                report_dir = write_report(analysis, events, args.out, name=name)
         except (ZmpError, ValueError, OSError) as exc:
             print(f"zmp-analyze: {one_line(exc)}", file=sys.stderr)
             status = EXIT_USAGE
@@ -204,16 +214,28 @@ def _cmd_analyze(argv) -> int:
     return status
 
 
+def _check_out_dir(out: Path) -> None:
+    """``--out`` must be a directory or not exist yet."""
+    if os.path.lexists(out) and not out.is_dir():
+        raise _UsageError(f"zmp-analyze: --out {out} exists and is not a directory")
+
+
 def _cmd_batch(argv) -> int:
     p = _Parser(prog="zmp-analyze batch", description="Analyse many logs; write an index.")
     p.add_argument("paths", nargs="+", metavar="PATH|GLOB", help="log files, directories or glob patterns")
     _add_analysis_options(p)
     p.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (default 1)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="dask.distributed scheduler address")
+    p.add_argument(
+        "--scheduler-timeout", type=_positive_float, default=None, metavar="S",
+        help="with --scheduler: seconds to wait for a dask worker, at the start and after all were lost "
+             "(default 30)",
+    )
     args = p.parse_args(argv)
 
-    from .batch import run_batch
+    from .batch import DEFAULT_SCHEDULER_TIMEOUT_S, run_batch
 
+    _check_out_dir(args.out)
     result = run_batch(
         args.paths,
         args.out,
@@ -221,6 +243,7 @@ def _cmd_batch(argv) -> int:
         robot_path=args.robot,
         jobs=args.jobs,
         scheduler=args.scheduler,
+        scheduler_timeout_s=args.scheduler_timeout if args.scheduler_timeout is not None else DEFAULT_SCHEDULER_TIMEOUT_S,
         progress=sys.stderr.isatty(),
     )
     print(result.describe())
@@ -336,26 +359,33 @@ def _cmd_paper(argv) -> int:
 
 def main(argv=None) -> int:
     """Entry point of ``zmp-analyze``; returns the exit code."""
+    from ._files import interruptible
+
     argv = list(sys.argv[1:] if argv is None else argv)
     handlers = {"batch": _cmd_batch, "simulate": _cmd_simulate, "design": _cmd_design, "model": _cmd_model,
                 "paper": _cmd_paper}
     try:
-        if argv and argv[0] in handlers:
-            return handlers[argv[0]](argv[1:])
-        if not argv:
-            raise _UsageError(
-                "zmp-analyze: give a LOG file, or one of the commands: " + ", ".join(COMMANDS) + " (see --help)"
-            )
-        return _cmd_analyze(argv)
+        # SIGTERM and SIGHUP unwind like Ctrl-C: every cleanup on the way runs.
+        with interruptible():
+            if argv and argv[0] in handlers:
+                return handlers[argv[0]](argv[1:])
+            if not argv:
+                raise _UsageError(
+                    "zmp-analyze: give a LOG file, or one of the commands: " + ", ".join(COMMANDS) + " (see --help)"
+                )
+            return _cmd_analyze(argv)
     except _UsageError as exc:
         print(one_line(exc), file=sys.stderr)
         return EXIT_USAGE
     except (ZmpError, ValueError, OSError) as exc:
         print(f"zmp-analyze: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("zmp-analyze: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        import signal
+
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"zmp-analyze: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
 
 
 if __name__ == "__main__":

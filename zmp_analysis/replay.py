@@ -1167,6 +1167,7 @@ def replay_parallel(traj, robot, jobs: int, settings: ReplaySettings | None = No
         As :func:`replay`.
     """
     import multiprocessing as mp
+    import os
     from concurrent.futures import ProcessPoolExecutor
 
     if int(jobs) != jobs or jobs < 1:
@@ -1178,17 +1179,34 @@ def replay_parallel(traj, robot, jobs: int, settings: ReplaySettings | None = No
     settings = settings or ReplaySettings()
     bounds = np.linspace(0, n, jobs + 1).round().astype(int)
     parts = [(max(0, int(a) - MID_LOG_WARMUP_STEPS), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    from concurrent.futures import FIRST_EXCEPTION, wait
+
+    from ._files import init_worker, raise_if_interrupted, stop_processes
+
     ctx = mp.get_context("fork")
     shared = ctx.Array("d", jobs, lock=False)
     _PARALLEL.update(traj=traj, robot=robot, settings=settings, parts=parts, progress=shared)
+    # Workers ignore Ctrl-C and end with this process (init_worker); on any
+    # exception here, KeyboardInterrupt and SIGTERM included, they are
+    # terminated at once instead of being waited for.
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=init_worker, initargs=(os.getpid(),))
     try:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            futures = [pool.submit(_replay_part, k) for k in range(jobs)]
+        futures = [pool.submit(_replay_part, k) for k in range(jobs)]
+        while True:
+            raise_if_interrupted()
+            _done, running = wait(futures, timeout=0.2, return_when=FIRST_EXCEPTION)
             if progress is not None:
-                while not all(f.done() for f in futures):
-                    progress(float(np.mean(shared[:])))
-                    time.sleep(0.2)
-            results = [f.result() for f in futures]
+                progress(float(np.mean(shared[:])))
+            if not running or any(f.done() and f.exception() is not None for f in futures):
+                break
+        results = [f.result() for f in futures]
+    except BaseException:
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        stop_processes(processes)
+        raise
+    else:
+        pool.shutdown(wait=True)
     finally:
         _PARALLEL.clear()
     if progress is not None:
