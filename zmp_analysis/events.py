@@ -70,6 +70,7 @@ __all__ = [
     "step_info",
     "find_events",
     "summary",
+    "jsonable",
 ]
 
 #: Kinds of :class:`Flag`.
@@ -373,7 +374,7 @@ class Events:
 
     def to_dict(self) -> dict:
         """Plain, JSON-ready dict (NaN becomes ``None``)."""
-        return _jsonable(
+        return jsonable(
             {
                 "steady_windows": [asdict(w) for w in self.steady_windows],
                 "transients": [asdict(t) for t in self.transients],
@@ -395,12 +396,12 @@ def _names(cls) -> list[str]:
     return list(cls.__dataclass_fields__)
 
 
-def _jsonable(obj):
-    """Recursively convert numpy scalars to Python and NaN/inf to None."""
+def jsonable(obj):
+    """Recursively convert numpy scalars to Python, NaN/inf to None and complex to [re, im]."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, (bool, np.bool_)):
         return bool(obj)
     if isinstance(obj, (int, np.integer)):
@@ -408,6 +409,8 @@ def _jsonable(obj):
     if isinstance(obj, (float, np.floating)):
         value = float(obj)
         return value if math.isfinite(value) else None
+    if isinstance(obj, complex):
+        return [jsonable(obj.real), jsonable(obj.imag)]
     if obj is None or isinstance(obj, str):
         return obj
     return str(obj)
@@ -954,7 +957,7 @@ def summary(analysis, events: Events) -> dict:
         "options": options,
         "metadata": {str(k): str(v) for k, v in dict(getattr(log, "metadata", {}) or {}).items()},
     }
-    return _jsonable(out)
+    return jsonable(out)
 
 
 def _actuator_summary(ts: pd.DataFrame, rng) -> dict:

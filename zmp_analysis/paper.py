@@ -49,6 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from ._files import write_atomic
+from .events import jsonable as _jsonable
 
 __all__ = [
     "PAPER_PLANT",
@@ -216,25 +217,6 @@ class PaperReproduction:
                 },
             }
         )
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        value = float(obj)
-        return value if math.isfinite(value) else None
-    if isinstance(obj, complex):
-        return [_jsonable(obj.real), _jsonable(obj.imag)]
-    if obj is None or isinstance(obj, str):
-        return obj
-    return str(obj)
 
 
 # ---------------------------------------------------------------------------
