@@ -2,7 +2,10 @@
 
 import csv
 import html
+import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -143,3 +146,133 @@ def test_batch_dask_worker_processes(logs_dir, serial, tmp_path):
         r = run_batch(logs_dir, tmp_path, OPTIONS, scheduler=cluster, progress=False)
     assert (r.n_ok, r.n_failed) == (2, 1)
     assert _read(tmp_path / "summary.csv") == _read(out1 / "summary.csv")
+
+
+def test_report_names_keep_distinct_logs_apart():
+    # Fails if two stems that sanitising maps to one name ("café" and "cafè"
+    # both became "caf_") or that differ only in case, or a stem equal to a
+    # batch output ("summary.csv.csv" -> "summary.csv"), share a directory.
+    # Reference: the rule as documented in report_names (stem, else the safe
+    # stem plus 8 hex digits of its SHA-1, then -2, -3, ...).
+    import hashlib
+
+    from zmp_analysis.batch import report_names
+
+    names = report_names(["a/run.csv", "b/run.csv", "café.csv", "cafè.csv", "Run.csv", "summary.csv.csv"])
+    assert names[:2] == ["run", "run-2"]
+    assert names[2] == "caf_-" + hashlib.sha1("café".encode()).hexdigest()[:8]
+    assert names[3] == "caf_-" + hashlib.sha1("cafè".encode()).hexdigest()[:8]
+    assert names[4] == "Run-3" and names[5] == "summary.csv-2"  # "run-2" is taken whatever the case
+    assert len({n.casefold() for n in names}) == len(names)
+
+
+def test_same_stem_in_one_single_run_gives_two_reports(logs_dir, tmp_path, capsys):
+    # Fails if `zmp-analyze a/turn_a.csv b/turn_a.csv --out X` writes both
+    # reports to X/turn_a (the second replacing the first, exit 0 regardless).
+    from zmp_analysis.cli import main
+
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "turn_a.csv").write_bytes((logs_dir / "turn_a.csv").read_bytes())
+    out = tmp_path / "out"
+    assert main([str(logs_dir / "turn_a.csv"), str(other / "turn_a.csv"), "--solver", "newton-euler",
+                 "--out", str(out)]) == 0
+    lines = capsys.readouterr().out
+    assert str(out / "turn_a" / "report.html") in lines and str(out / "turn_a-2" / "report.html") in lines
+    assert sorted(p.name for p in out.iterdir()) == ["turn_a", "turn_a-2"]
+    assert all((out / n / "report.html").is_file() for n in ("turn_a", "turn_a-2"))
+
+
+def test_batch_does_not_read_its_own_outputs(logs_dir, tmp_path):
+    # Fails if `batch DIR --out DIR` run a second time takes its own
+    # summary.csv (or, under a recursive pattern, a report's timeseries.csv)
+    # for a log. Only file listings: the exclusion is decided from the paths.
+    d = tmp_path / "d"
+    d.mkdir()
+    (d / "turn_a.csv").write_bytes((logs_dir / "turn_a.csv").read_bytes())
+    (d / "summary.csv").write_text("log,status\n")
+    (d / "turn_a").mkdir()
+    (d / "turn_a" / "report.html").write_text("<!DOCTYPE html>")
+    (d / "turn_a" / "timeseries.csv").write_text("time_s\n")
+    assert [p.name for p in expand_paths(d, exclude_dir=d)] == ["turn_a.csv"]
+    assert [p.name for p in expand_paths(str(d / "**" / "*.csv"), exclude_dir=d)] == ["turn_a.csv"]
+    # Without an output directory (or named explicitly) it is still a file to read.
+    assert "summary.csv" in [p.name for p in expand_paths(d)]
+    assert [p.name for p in expand_paths(d / "summary.csv", exclude_dir=d)] == ["summary.csv"]
+
+
+def test_out_that_is_a_file_is_one_clear_line(logs_dir, tmp_path, capsys):
+    # Fails if --out naming an existing file gives the bare "File exists" of
+    # mkdir, a traceback, or an exit status other than 2, in either command.
+    from zmp_analysis.cli import main
+
+    target = tmp_path / "taken"
+    target.write_text("not a directory")
+    for argv in ([str(logs_dir / "turn_a.csv")], ["batch", str(logs_dir)]):
+        assert main([*argv, "--solver", "newton-euler", "--out", str(target)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"zmp-analyze: --out {target} exists and is not a directory"], err
+    with pytest.raises(ZmpError, match="is not a directory"):
+        run_batch(logs_dir, target, OPTIONS, progress=False)
+    assert target.read_text() == "not a directory"
+
+
+@pytest.mark.slow
+def test_dask_without_workers_gives_up_after_the_timeout(logs_dir, tmp_path):
+    # Fails if a batch on a scheduler with no worker waits forever (it used
+    # to), gives up much later than --scheduler-timeout, or leaves an output
+    # directory behind although no log was started.
+    distributed = pytest.importorskip("distributed")
+    out = tmp_path / "out"
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
+        start = time.monotonic()
+        with pytest.raises(ZmpError, match=r"no dask worker joined .* within 2 s"):
+            run_batch(logs_dir, out, OPTIONS, scheduler=cluster.scheduler_address, scheduler_timeout_s=2.0,
+                      progress=False)
+        waited = time.monotonic() - start
+    print(f"no worker: gave up after {waited:.1f} s")
+    assert 2.0 <= waited < 10.0, waited  # the timeout, plus connecting and closing the client
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_unreachable_scheduler_is_reported_within_seconds(logs_dir, tmp_path):
+    # Fails if a scheduler address nobody listens on is reported only after
+    # dask's 30 s default connect timeout, as more than one line, not with
+    # exit 2, or leaves the --out folder behind. Port 9 (discard) on the
+    # loopback has no listener on a test machine.
+    out = tmp_path / "out"
+    cli = Path(sys.executable).with_name("zmp-analyze")
+    cmd = [str(cli)] if cli.is_file() else [sys.executable, "-m", "zmp_analysis.cli"]
+    start = time.monotonic()
+    proc = subprocess.run([*cmd, "batch", str(logs_dir), "--scheduler", "tcp://127.0.0.1:9", "--out", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    took = time.monotonic() - start
+    print(f"unreachable scheduler: exit after {took:.1f} s (imports included)")
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cannot reach the dask scheduler tcp://127.0.0.1:9" in lines[0], proc.stderr
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_dask_batch_that_loses_every_worker_ends(tmp_path):
+    # Fails if a dask batch whose cluster loses all its workers mid-run waits
+    # forever (it used to) instead of giving up --scheduler-timeout later.
+    import threading
+
+    distributed = pytest.importorskip("distributed")
+    d = tmp_path / "logs"
+    d.mkdir()
+    traj = simulate("push", SimulationOptions(duration_s=3.0, rate_hz=100.0))
+    for k in range(8):
+        write_log(traj, d / f"log{k}.csv")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        threading.Timer(2.0, cluster.scale, args=(0,)).start()
+        start = time.monotonic()
+        with pytest.raises(ZmpError, match=r"no worker for 2 s .* not analysed"):
+            run_batch(d, tmp_path / "out", OPTIONS, scheduler=cluster.scheduler_address, scheduler_timeout_s=2.0,
+                      progress=False)
+        took = time.monotonic() - start
+    print(f"all workers lost: gave up after {took:.1f} s")
+    assert took < 60.0

@@ -701,3 +701,83 @@ def test_rerun_is_byte_identical_exudyn(tmp_path, capsys):
     for f in ("timeseries.csv", "summary.json"):
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
     _check_no_run_environment(a, a.parent)
+
+
+# --- 4. where a write fails --------------------------------------------------
+
+
+def test_symlinked_report_directory_is_replaced_without_leftovers(tmp_path):
+    # Fails if writing a report over a report directory that is a symlink
+    # leaves the swapped-out link under a hidden .NAME.tmp-... name for good
+    # (it was removed with rmtree, which refuses links), or touches the
+    # directory the link pointed to.
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "keep.txt").write_text("kept")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "r").symlink_to(elsewhere, target_is_directory=True)
+    with _files.atomic_dir(out / "r") as tmp:
+        (tmp / "report.html").write_text("new")
+    assert not (out / "r").is_symlink() and (out / "r" / "report.html").read_text() == "new"
+    assert _hidden(out) == [] and (elsewhere / "keep.txt").read_text() == "kept"
+    # A link left by a writer killed right after the swap is removed by the next run.
+    (out / ".r.tmp-0123456789abcdef0123456789abcdef").symlink_to(elsewhere)
+    assert clean_stale(out) == [".r.tmp-0123456789abcdef0123456789abcdef"] and _hidden(out) == []
+    assert (elsewhere / "keep.txt").is_file()
+
+
+def test_report_never_replaces_a_file(tmp_path):
+    # Fails if a report directory is swapped in place of a regular file of
+    # the same name (the file would be lost), or the error names the temporary.
+    (tmp_path / "r").write_text("someone's file")
+    with pytest.raises(FileExistsError) as info:
+        with _files.atomic_dir(tmp_path / "r") as tmp:
+            (tmp / "report.html").write_text("new")
+    assert info.value.filename == str(tmp_path / "r")
+    assert (tmp_path / "r").read_text() == "someone's file" and _hidden(tmp_path) == []
+
+
+@pytest.mark.parametrize("where", ["write_atomic", "atomic_dir"])
+def test_disk_full_and_read_only_errors_name_the_final_path(tmp_path, monkeypatch, where):
+    # Fails if a full disk (ENOSPC from fsync: no file name at all) or a
+    # read-only file system (EROFS from the rename: the hidden temporary's
+    # name) is reported without the path the user asked for, or leaves the
+    # temporary behind. The errors are injected where the kernel raises them.
+    import errno
+
+    target = tmp_path / "summary.csv"
+
+    def write():
+        if where == "write_atomic":
+            write_atomic(target, "x")
+        else:
+            with _files.atomic_dir(target) as tmp:
+                (tmp / "a").write_text("x")
+
+    def no_space(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    with monkeypatch.context() as m:
+        m.setattr(os, "fsync", no_space)
+        with pytest.raises(OSError) as info:
+            write()
+    assert info.value.errno == errno.ENOSPC and info.value.filename == str(target), info.value
+    assert str(target) in str(info.value) and ".tmp-" not in str(info.value)
+    assert _hidden(tmp_path) == [] and not target.exists()
+
+    real_rename = os.rename
+
+    def read_only(src, dst, *a, **k):
+        if ".tmp-" in str(src):
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(src), None, str(dst))
+        return real_rename(src, dst, *a, **k)
+
+    with monkeypatch.context() as m:
+        m.setattr(os, "rename", read_only)
+        m.setattr(os, "replace", read_only)
+        m.setattr(_files, "_exchange", lambda a, b: False)
+        with pytest.raises(OSError) as info:
+            write()
+    assert info.value.errno == errno.EROFS and info.value.filename == str(target), info.value
+    assert ".tmp-" not in str(info.value) and _hidden(tmp_path) == []

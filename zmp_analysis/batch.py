@@ -539,13 +539,14 @@ def _dask_client(scheduler, timeout_s: float):
         except (OSError, TimeoutError, ValueError) as exc:
             raise ZmpError(f"batch: cannot reach the dask scheduler {scheduler}: {one_line(exc)}") from None
         own = True
+    where = scheduler if isinstance(scheduler, str) else getattr(client.scheduler, "address", "")
     try:
         client.wait_for_workers(1, timeout=timeout_s)
     except (TimeoutError, OSError) as exc:
         if own:
             client.close()
         raise ZmpError(
-            f"batch: no dask worker joined the scheduler {client.scheduler.address} within {timeout_s:g} s "
+            f"batch: no dask worker joined the scheduler {where} within {timeout_s:g} s "
             f"(--scheduler-timeout)"
         ) from exc
     except BaseException:
