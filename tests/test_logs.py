@@ -15,11 +15,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from zmp_analysis import longlog
 from zmp_analysis.errors import LogFormatError
 from zmp_analysis.logs import (
     COLUMNS,
+    MAX_LINE_BYTES,
+    MAX_METADATA_CHARS,
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
+    SNIFF_BYTES,
     UNIT_SUFFIXES,
     LogData,
     read_log,
@@ -470,9 +474,6 @@ def test_millisecond_times_become_exact_seconds(ms):
 
 
 # --- bounds on garbage input ---------------------------------------------------------
-
-from zmp_analysis import longlog  # noqa: E402
-from zmp_analysis.logs import MAX_LINE_BYTES, MAX_METADATA_CHARS, SNIFF_BYTES  # noqa: E402
 
 
 def _both_readers(path, block_sizes=(7, 4096, MAX_LINE_BYTES + 3)):
