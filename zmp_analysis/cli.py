@@ -146,13 +146,13 @@ def _cmd_analyze(argv) -> int:
     args = p.parse_args(argv)
 
     from . import longlog
+    from ._files import raise_if_interrupted
+    from .batch import report_names
     from .events import find_events
     from .logs import read_log
     from .pipeline import analyze, physical_limits
     from .report import write_report
     from .robot import load_robot
-
-    from .batch import report_names
 
     options = _options(args, default_replay_jobs=max(1, min(os.cpu_count() or 1, MAX_DEFAULT_REPLAY_JOBS)))
     _check_out_dir(args.out)
@@ -164,8 +164,6 @@ def _cmd_analyze(argv) -> int:
     # interpolate across for the cutoff in use) is bad input, not a result.
     limits = physical_limits(options)
     status = EXIT_OK
-    from ._files import raise_if_interrupted
-
     for path, name in zip(args.logs, names):
         raise_if_interrupted()
         bar = _progress_bar(Path(path).name)
