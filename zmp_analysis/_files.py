@@ -497,10 +497,28 @@ def init_worker(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, _worker_exit)
+    # Started under forking(): what arrived since the fork is handled now.
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, TERMINATING_SIGNALS)
     _set_parent_death_signal(signal.SIGTERM)
     if os.getppid() != parent_pid:
         _worker_exit(signal.SIGTERM, None)
     threading.Thread(target=_watch_parent, args=(parent_pid,), name="zmp-parent-watch", daemon=True).start()
+
+
+@contextlib.contextmanager
+def forking():
+    """Block SIGINT, SIGTERM and SIGHUP while worker processes are started.
+
+    A child forked meanwhile would otherwise run the parent's handlers (and
+    print a traceback of its own) until :func:`init_worker` replaces them;
+    it inherits the blocked mask and :func:`init_worker` unblocks it. In the
+    parent, a signal that arrived is delivered when the block ends.
+    """
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, TERMINATING_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def stop_processes(processes, grace_s: float = 1.0) -> None:

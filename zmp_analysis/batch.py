@@ -44,7 +44,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ._files import clean_stale, init_worker, raise_if_interrupted, stop_processes, write_atomic
+from ._files import clean_stale, forking, init_worker, raise_if_interrupted, stop_processes, write_atomic
 from .errors import ZmpError, one_line
 from .events import FLAG_KINDS, find_events, summary
 from .pipeline import AnalysisOptions, analyze
@@ -430,7 +430,8 @@ def _run_isolated(tasks, indices, jobs: int, ctx, on_done) -> None:
                 recv, send = ctx.Pipe(duplex=False)
                 proc = ctx.Process(target=_isolated_task, args=(send, tasks[i], os.getpid()),
                                    name=f"zmp-{tasks[i][4]}")
-                proc.start()
+                with forking():
+                    proc.start()
                 send.close()
                 running[recv] = (i, proc)
             for recv in multiprocessing.connection.wait(list(running)):
@@ -482,7 +483,8 @@ def _run_pool(tasks, jobs: int, ctx, on_done) -> None:
                 while queue and not broken and len(futures) < jobs:
                     slot, i = queue.pop()
                     try:
-                        futures[pool.submit(_pool_task, slot, tasks[i])] = (slot, i)
+                        with forking():  # submit() starts the worker processes
+                            futures[pool.submit(_pool_task, slot, tasks[i])] = (slot, i)
                     except BrokenProcessPool:
                         queue.append((slot, i))
                         broken = True

@@ -1181,7 +1181,7 @@ def replay_parallel(traj, robot, jobs: int, settings: ReplaySettings | None = No
     parts = [(max(0, int(a) - MID_LOG_WARMUP_STEPS), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
     from concurrent.futures import FIRST_EXCEPTION, wait
 
-    from ._files import init_worker, raise_if_interrupted, stop_processes
+    from ._files import forking, init_worker, raise_if_interrupted, stop_processes
 
     ctx = mp.get_context("fork")
     shared = ctx.Array("d", jobs, lock=False)
@@ -1191,7 +1191,8 @@ def replay_parallel(traj, robot, jobs: int, settings: ReplaySettings | None = No
     # terminated at once instead of being waited for.
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=init_worker, initargs=(os.getpid(),))
     try:
-        futures = [pool.submit(_replay_part, k) for k in range(jobs)]
+        with forking():  # submit() starts the worker processes
+            futures = [pool.submit(_replay_part, k) for k in range(jobs)]
         while True:
             raise_if_interrupted()
             _done, running = wait(futures, timeout=0.2, return_when=FIRST_EXCEPTION)
