@@ -11,7 +11,7 @@ import pytest
 
 from zmp_analysis.batch import SUMMARY_COLUMNS, expand_paths, run_batch
 from zmp_analysis.errors import ZmpError
-from zmp_analysis.logs import write_log
+from zmp_analysis.logs import LogData, read_log, write_log
 from zmp_analysis.pipeline import AnalysisOptions
 from zmp_analysis.simulate import SimulationOptions, simulate
 
@@ -276,3 +276,34 @@ def test_dask_batch_that_loses_every_worker_ends(tmp_path):
         took = time.monotonic() - start
     print(f"all workers lost: gave up after {took:.1f} s")
     assert took < 60.0
+
+
+def test_batch_loads_the_robot_once_and_refuses_a_bad_one_up_front(tmp_path, monkeypatch, capsys):
+    # The robot is the same for every log: a serial batch of three logs loads it
+    # once (fails if each log reloads it), and a bad --robot fails the batch once,
+    # before anything is written, with one line and exit 2.
+    import zmp_analysis.batch as batch_mod
+    from zmp_analysis.cli import main
+
+    src = Path(__file__).resolve().parents[1] / "logs" / "push_default.csv"
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    frame = read_log(src).samples.iloc[:300]
+    for k in range(3):
+        write_log(LogData.from_frame(frame), logs / f"run{k}.csv")
+    calls = []
+    original = batch_mod.load_robot
+
+    def counting(path=None):
+        calls.append(path)
+        return original(path)
+
+    monkeypatch.setattr(batch_mod, "load_robot", counting)
+    batch_mod._robot_cached.cache_clear()
+    result = run_batch(logs, tmp_path / "out", options=AnalysisOptions(solver="newton-euler"), progress=False)
+    assert result.n_ok == 3 and len(calls) == 1
+    bad = Path(__file__).resolve().parent / "data" / "bad_robots" / "bad_mass_typo.toml"
+    code = main(["batch", str(logs), "--robot", str(bad), "--solver", "newton-euler", "--out", str(tmp_path / "bad")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "mass_kq" in err[0]
+    assert not (tmp_path / "bad").exists()

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import functools
 import glob
 import hashlib
 import io
@@ -315,6 +316,29 @@ def report_names(paths, reserved=RESERVED_NAMES) -> list[str]:
     return names
 
 
+def _robot_key(robot_path) -> tuple:
+    """The robot file and its size and modification time (a changed file is loaded again)."""
+    if robot_path is None:
+        return (None, 0, 0)
+    path = Path(robot_path).resolve()
+    try:
+        st = path.stat()
+    except OSError:
+        return (str(path), -1, -1)  # let load_robot report it
+    return (str(path), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=4)
+def _robot_cached(key: tuple):
+    return load_robot(key[0])
+
+
+def _robot(robot_path):
+    """The robot of a batch, loaded once per process: meshes and mass properties
+    are the same for every log, and loading them is most of a short log's cost."""
+    return _robot_cached(_robot_key(robot_path))
+
+
 def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_path=None, name: str | None = None) -> LogOutcome:
     """Analyse one log and write its report; errors become a failed outcome.
 
@@ -327,8 +351,8 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
     options : AnalysisOptions, optional
         Solver, filter and flag thresholds.
     robot_path : path, optional
-        Robot description TOML (default the bundled robot); loaded here, in
-        the process that does the work.
+        Robot description TOML (default the bundled robot); loaded in the
+        process that does the work, once per process (:func:`_robot`).
     name : str, optional
         Report directory name (default the log's stem).
 
@@ -343,7 +367,7 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
     path = Path(path)
     name = name or _report_stem(path.stem)
     try:
-        robot = load_robot(robot_path)
+        robot = _robot(robot_path)
         analysis = analyze(path, robot=robot, options=options or AnalysisOptions())
         events = find_events(analysis)
         summ = summary(analysis, events)
@@ -689,6 +713,9 @@ def run_batch(
     if (jobs > 1 or scheduler is not None) and options.replay_jobs > 1:
         # The logs already run side by side: one process per replay.
         options = replace(options, replay_jobs=1)
+    # A bad robot description fails the batch once, up front, before any
+    # output exists (and the serial path reuses this load for every log).
+    _robot(robot_path)
     out_abs = str(out.resolve())
     robot_arg = None if robot_path is None else str(Path(robot_path).resolve())
     # Absolute paths: workers of a cluster need not share the caller's cwd.
