@@ -39,6 +39,7 @@ from zmp_analysis.logs import (
     write_log,
 )
 from zmp_analysis.robot import bundled_robot_path, load_robot
+from cli_command import cli_command
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data"
@@ -46,13 +47,8 @@ BAD = DATA / "bad"
 VALID_LOG = DATA / "valid_small.csv"
 
 
-def _cli_command() -> list[str]:
-    script = Path(sys.executable).parent / "zmp-analyze"
-    return [str(script)] if script.is_file() else [sys.executable, "-m", "zmp_analysis.cli"]
-
-
 def _run_cli(args, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run(_cli_command() + [str(a) for a in args], capture_output=True, text=True,
+    return subprocess.run(cli_command() + [str(a) for a in args], capture_output=True, text=True,
                           timeout=300, cwd=cwd)
 
 
@@ -665,7 +661,7 @@ def test_devices_and_fifos_are_refused_before_reading(tmp_path):
     # subprocess timeout of 60 s (a hang or an unbounded read hits it; a refusal
     # takes the interpreter start-up, 1-5 s).
     (zero, zero_kind), (fifo, fifo_kind) = _dev_zero(tmp_path), _fifo(tmp_path)
-    proc = subprocess.run(_cli_command() + [str(zero), str(fifo), "--solver", "newton-euler", "--out",
+    proc = subprocess.run(cli_command() + [str(zero), str(fifo), "--solver", "newton-euler", "--out",
                                             str(tmp_path / "out")],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2, proc.stderr

@@ -35,6 +35,7 @@ from zmp_analysis.logs import write_log
 from zmp_analysis.pipeline import AnalysisOptions, analyze
 from zmp_analysis.report import REPORT_FILES, write_report
 from zmp_analysis.simulate import SimulationOptions, simulate
+from cli_command import cli_command
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="POSIX signals, fork and flock")
 
@@ -43,11 +44,6 @@ OPTIONS = AnalysisOptions(solver="newton-euler")
 FORK = multiprocessing.get_context("fork")
 GOOD = ("a_turn", "b_push", "c_turn", "d_push")
 CORRUPT_MESSAGE = "non-numeric cell 'abc'"
-
-
-def _cli() -> list[str]:
-    script = Path(sys.executable).with_name("zmp-analyze")
-    return [str(script)] if script.is_file() else [sys.executable, "-m", "zmp_analysis.cli"]
 
 
 @pytest.fixture(scope="module")
@@ -258,7 +254,7 @@ def test_sigkilled_worker_in_real_cli_batch(logs_dir, tmp_path):
     (hook / "sitecustomize.py").write_text(textwrap.dedent(SITECUSTOMIZE))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(hook), str(ROOT)]), "ZMP_TEST_KILL_LOG": "c_turn"}
     out = tmp_path / "out"
-    cmd = [*_cli(), "batch", str(d), "--out", str(out), "--solver", "newton-euler", "--jobs", "2"]
+    cmd = [*cli_command(), "batch", str(d), "--out", str(out), "--solver", "newton-euler", "--jobs", "2"]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stderr
     message = "worker process died while analysing this log (killed by signal SIGKILL)"
@@ -544,7 +540,7 @@ def cli_versions(logs_dir, tmp_path_factory):
     another (old) in fresh processes, and the new one again in this process
     (another process, another hash seed)."""
     logs = [str(logs_dir / f"{n}.csv") for n in ("a_turn", "b_push")]
-    cmd = [*_cli(), *logs, "--solver", "newton-euler"]
+    cmd = [*cli_command(), *logs, "--solver", "newton-euler"]
     base = tmp_path_factory.mktemp("cli_versions")
     runs = {label: base / label for label in ("old", "new", "again")}
     for label, extra in (("old", ["--overshoot-threshold-m", "1.0"]), ("new", [])):
@@ -569,7 +565,7 @@ def _check_killed_cli(cli_versions, tmp_path, moments, capsys):
         seen.append((killed, tuple(sorted(state.items())), bool(_hidden(out))))
     # A rerun of the same command (here in this process) completes and
     # leaves no temporary behind.
-    assert main([*cli_versions["cmd"][len(_cli()):], "--out", str(out)]) == 0
+    assert main([*cli_versions["cmd"][len(cli_command()):], "--out", str(out)]) == 0
     capsys.readouterr()
     assert set(_check_out(out, old, new).values()) == {"new"} and _hidden(out) == []
     return seen
@@ -624,7 +620,7 @@ def test_batch_killed_at_a_sequence_of_delays(logs_dir, tmp_path):
     # or summary.csv, or non-temporary partial state, or if the next batch in
     # the same directory does not clean up.
     def cmd(out, *extra):
-        return [*_cli(), "batch", str(logs_dir), "--solver", "newton-euler", "--jobs", "2", "--out", str(out), *extra]
+        return [*cli_command(), "batch", str(logs_dir), "--solver", "newton-euler", "--jobs", "2", "--out", str(out), *extra]
 
     refs = {}
     durations = []
@@ -693,7 +689,7 @@ def test_rerun_is_byte_identical_exudyn(tmp_path, capsys):
     write_log(simulate("push", SimulationOptions(duration_s=2.0, rate_hz=100.0)), log)
     cmd = [str(log), "--solver", "exudyn", "--out"]
     env = {**os.environ, "PYTHONHASHSEED": "1"}
-    proc = subprocess.run([*_cli(), *cmd, str(tmp_path / "a")], env=env, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([*cli_command(), *cmd, str(tmp_path / "a")], env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert main([*cmd, str(tmp_path / "b")]) == 0
     a, b = tmp_path / "a" / "short", tmp_path / "b" / "short"

@@ -20,15 +20,11 @@ import pytest
 from zmp_analysis import _files
 from zmp_analysis.logs import write_log
 from zmp_analysis.simulate import SimulationOptions, simulate
+from cli_command import cli_command
 
 psutil = pytest.importorskip("psutil")
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="POSIX signals and fork")
-
-
-def _cli() -> list[str]:
-    script = Path(sys.executable).with_name("zmp-analyze")
-    return [str(script)] if script.is_file() else [sys.executable, "-m", "zmp_analysis.cli"]
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +48,7 @@ class _Run:
 
     def __init__(self, args):
         self.proc = subprocess.Popen(
-            [*_cli(), *args], start_new_session=True, preexec_fn=_default_sigint,
+            [*cli_command(), *args], start_new_session=True, preexec_fn=_default_sigint,
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         )
         self.t0 = time.monotonic()
