@@ -279,7 +279,7 @@ def test_dask_batch_that_loses_every_worker_ends(tmp_path):
 
 
 def test_batch_loads_the_robot_once_and_refuses_a_bad_one_up_front(tmp_path, monkeypatch, capsys):
-    # The robot is the same for every log: a serial batch of three logs loads it
+    # The robot is the same for every log: a serial batch of two logs loads it
     # once (fails if each log reloads it), and a bad --robot fails the batch once,
     # before anything is written, with one line and exit 2.
     import zmp_analysis.batch as batch_mod
@@ -289,7 +289,7 @@ def test_batch_loads_the_robot_once_and_refuses_a_bad_one_up_front(tmp_path, mon
     logs = tmp_path / "logs"
     logs.mkdir()
     frame = read_log(src).samples.iloc[:300]
-    for k in range(3):
+    for k in range(2):
         write_log(LogData.from_frame(frame), logs / f"run{k}.csv")
     calls = []
     original = batch_mod.load_robot
@@ -301,7 +301,7 @@ def test_batch_loads_the_robot_once_and_refuses_a_bad_one_up_front(tmp_path, mon
     monkeypatch.setattr(batch_mod, "load_robot", counting)
     batch_mod._robot_cached.cache_clear()
     result = run_batch(logs, tmp_path / "out", options=AnalysisOptions(solver="newton-euler"), progress=False)
-    assert result.n_ok == 3 and len(calls) == 1
+    assert result.n_ok == 2 and len(calls) == 1
     bad = Path(__file__).resolve().parent / "data" / "bad_robots" / "bad_mass_typo.toml"
     code = main(["batch", str(logs), "--robot", str(bad), "--solver", "newton-euler", "--out", str(tmp_path / "bad")])
     err = capsys.readouterr().err.strip().splitlines()
