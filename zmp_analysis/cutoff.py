@@ -47,8 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from .events import DEFAULT_FILTERED_THRESHOLD_M
-from .kinematics import FILTER_ORDER
+from .kinematics import FILTER_ORDER, median_grid
 from .robot import GRAVITY_M_S2
 
 __all__ = [
@@ -59,7 +58,6 @@ __all__ = [
     "SEGMENT_S",
     "SIGNIFICANCE",
     "KEEP_GAIN",
-    "DEFAULT_FILTERED_THRESHOLD_M",
     "Spectrum",
     "FilterCheck",
     "driving_roll",
@@ -115,11 +113,8 @@ class Spectrum:
         Bin frequencies [Hz], 0 to the Nyquist frequency.
     roll_psd_rad2_hz : (k,) float
         Power spectral density of the driving roll [rad²/Hz].
-    roll_amplitude_rad : (k,) float
-        Amplitude a sinusoid at the bin's frequency would need to give the
-        bin's power [rad] (``√(2 S Δf_enbw)``).
-    tau_amplitude_Nm : (k,) float or None
-        The same for the logged τ [N m] (None without a ``tau_Nm`` column).
+    tau_psd_Nm2_hz : (k,) float or None
+        The same for the logged τ [N m²/Hz] (None without a ``tau_Nm`` column).
     enbw_hz : float
         Equivalent noise bandwidth of one bin [Hz].
     roll_noise_psd_rad2_hz : float
@@ -140,8 +135,7 @@ class Spectrum:
 
     frequency_hz: np.ndarray
     roll_psd_rad2_hz: np.ndarray
-    roll_amplitude_rad: np.ndarray
-    tau_amplitude_Nm: np.ndarray | None
+    tau_psd_Nm2_hz: np.ndarray | None
     enbw_hz: float
     roll_noise_psd_rad2_hz: float
     tau_noise_psd_Nm2_hz: float | None
@@ -150,6 +144,26 @@ class Spectrum:
     source: str
     start_s: float = 0.0
     roll_uniform_rad: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    def amplitude(self, psd):
+        """Amplitude a sinusoid at a bin's frequency would need to give the bin's
+        power, ``√(2 S Δf_enbw)``, for a PSD ``S`` (array or scalar) of this spectrum."""
+        return np.sqrt(2.0 * np.asarray(psd) * self.enbw_hz)
+
+    @property
+    def roll_amplitude_rad(self) -> np.ndarray:
+        """Sinusoid-equivalent amplitude of the roll per bin [rad], shape (k,)."""
+        return self.amplitude(self.roll_psd_rad2_hz)
+
+    @property
+    def tau_amplitude_Nm(self) -> np.ndarray | None:
+        """Sinusoid-equivalent amplitude of τ per bin [N m], shape (k,), or None."""
+        return None if self.tau_psd_Nm2_hz is None else self.amplitude(self.tau_psd_Nm2_hz)
+
+    @property
+    def roll_noise_floor_rad(self) -> float:
+        """The roll's noise floor as a sinusoid-equivalent amplitude per bin [rad]."""
+        return float(self.amplitude(self.roll_noise_psd_rad2_hz))
 
 
 @dataclass
@@ -221,7 +235,7 @@ class FilterCheck:
             "reason": self.reason,
             "spectrum_source": self.spectrum.source,
             "spectrum_resolution_hz": num(self.spectrum.enbw_hz),
-            "roll_noise_floor_rad": num(math.sqrt(self.spectrum.roll_noise_psd_rad2_hz * self.spectrum.enbw_hz * 2.0)),
+            "roll_noise_floor_rad": num(self.spectrum.roll_noise_floor_rad),
             "removed_zmp_m": num(self.removed_zmp_m),
             "removed_tau_zmp_m": num(self.removed_tau_zmp_m),
             "dominant_hz": num(self.dominant_hz),
@@ -249,14 +263,6 @@ def driving_roll(log, track_m: float) -> tuple[np.ndarray, np.ndarray, str]:
         diff = df["actuator_left_m"].to_numpy(dtype=float) - df["actuator_right_m"].to_numpy(dtype=float)
         return t, np.arctan(diff / float(track_m)), "strokes"
     return t, df["roll_rad"].to_numpy(dtype=float), "roll"
-
-
-def _uniform(t: np.ndarray, x: np.ndarray) -> tuple[float, np.ndarray]:
-    """Linear resampling at the median step (the replay's grid rule)."""
-    span = float(t[-1] - t[0])
-    n = int(round(span / float(np.median(np.diff(t))))) + 1
-    grid = np.linspace(t[0], t[-1], n)
-    return span / (n - 1), np.interp(grid, t, x)
 
 
 def _welch(x: np.ndarray, fs: float, nperseg: int):
@@ -289,24 +295,22 @@ def amplitude_spectrum(time_s, roll_rad, tau_Nm=None, source: str = "roll") -> S
     Spectrum
     """
     t = np.asarray(time_s, dtype=float)
-    dt, roll = _uniform(t, np.asarray(roll_rad, dtype=float))
+    grid, dt = median_grid(t)  # the replay's own grid rule
+    roll = np.interp(grid, t, np.asarray(roll_rad, dtype=float))
     fs = 1.0 / dt
     nperseg = int(min(roll.size, max(8, round(SEGMENT_S * fs))))
     window = signal.get_window("hann", nperseg)
     enbw = fs * float(np.sum(window**2)) / float(np.sum(window)) ** 2
     f, psd = _welch(roll, fs, nperseg)
     segments = max(1, 1 + (roll.size - nperseg) // (nperseg - nperseg // 2))
-    tau_amp = tau_floor = None
+    tau_psd = tau_floor = None
     if tau_Nm is not None:
-        _, tau = _uniform(t, np.asarray(tau_Nm, dtype=float))
-        _, tau_psd = _welch(tau, fs, nperseg)
+        _, tau_psd = _welch(np.interp(grid, t, np.asarray(tau_Nm, dtype=float)), fs, nperseg)
         tau_floor = _floor(f, tau_psd)
-        tau_amp = np.sqrt(2.0 * tau_psd * enbw)
     return Spectrum(
         frequency_hz=f,
         roll_psd_rad2_hz=psd,
-        roll_amplitude_rad=np.sqrt(2.0 * psd * enbw),
-        tau_amplitude_Nm=tau_amp,
+        tau_psd_Nm2_hz=tau_psd,
         enbw_hz=enbw,
         roll_noise_psd_rad2_hz=_floor(f, psd),
         tau_noise_psd_Nm2_hz=tau_floor,
@@ -392,26 +396,28 @@ def winter_cutoff(spec: Spectrum, max_hz: float, step_hz: float = 0.25):
     return chosen, candidates, residual, float(intercept)
 
 
+def _removed_power(psd: np.ndarray, floor: float, removed_share, df: float):
+    """Bins standing :data:`SIGNIFICANCE` above the floor, and the power per bin
+    of their excess over it scaled by ``removed_share`` (the mean bin excluded)."""
+    significant = psd > SIGNIFICANCE * floor
+    significant[0] = False  # the mean is no motion
+    return significant, np.where(significant, psd - floor, 0.0) * removed_share**2 * df
+
+
 def _removed(spec: Spectrum, gain: np.ndarray, zmp_per_rad: np.ndarray, mg_N: float):
     """Significant removed content: ZMP amplitude, dominant bin, τ view."""
     f = spec.frequency_hz
     df = float(f[1] - f[0]) if f.size > 1 else 1.0
-    floor = spec.roll_noise_psd_rad2_hz
-    significant = spec.roll_psd_rad2_hz > SIGNIFICANCE * floor
-    significant[0] = False  # the mean is no motion
-    excess = np.where(significant, spec.roll_psd_rad2_hz - floor, 0.0)
-    contribution = excess * ((1.0 - gain) * zmp_per_rad) ** 2 * df  # m² per bin
+    significant, contribution = _removed_power(
+        spec.roll_psd_rad2_hz, spec.roll_noise_psd_rad2_hz, (1.0 - gain) * zmp_per_rad, df
+    )  # m² per bin
     total = float(np.sum(contribution))
     removed = math.sqrt(2.0 * total)
     dominant = float(f[int(np.argmax(contribution))]) if total > 0 else None
     tau_removed = None
-    if spec.tau_amplitude_Nm is not None:
-        tau_psd = spec.tau_amplitude_Nm**2 / (2.0 * spec.enbw_hz)
-        tau_floor = spec.tau_noise_psd_Nm2_hz or 0.0
-        tau_sig = tau_psd > SIGNIFICANCE * tau_floor
-        tau_sig[0] = False
-        tau_excess = np.where(tau_sig, tau_psd - tau_floor, 0.0)
-        tau_removed = math.sqrt(2.0 * float(np.sum(tau_excess * (1.0 - gain) ** 2) * df)) / mg_N
+    if spec.tau_psd_Nm2_hz is not None:
+        _, tau_power = _removed_power(spec.tau_psd_Nm2_hz, spec.tau_noise_psd_Nm2_hz or 0.0, 1.0 - gain, df)
+        tau_removed = math.sqrt(2.0 * float(np.sum(tau_power))) / mg_N
     return significant, removed, dominant, tau_removed
 
 

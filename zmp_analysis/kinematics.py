@@ -87,6 +87,7 @@ __all__ = [
     "prescribe",
     "from_samples",
     "drive_rates",
+    "median_grid",
 ]
 
 #: Default low-pass cutoff [Hz]. The closed-loop roll dynamics and the turning
@@ -281,6 +282,25 @@ def _integral(grid: np.ndarray, samples: np.ndarray) -> np.ndarray:
     return values - values[0] + samples[0] * (grid - grid[0])
 
 
+def median_grid(time_s: np.ndarray) -> tuple[np.ndarray, float]:
+    """The uniform grid of a log's stamps at their median step.
+
+    The step is adjusted so that the grid ends on the last stamp: a uniformly
+    stamped log keeps its own time stamps.
+
+    Returns
+    -------
+    grid : (n,) float
+        Times [s] from the first stamp to the last.
+    dt_s : float
+        Step [s].
+    """
+    t = np.asarray(time_s, dtype=float)
+    span = t[-1] - t[0]
+    n = int(round(span / float(np.median(np.diff(t))))) + 1
+    return np.linspace(t[0], t[-1], n), span / (n - 1)
+
+
 def drive_rates(roll: jets.Jet, wheel_left: jets.Jet, wheel_right: jets.Jet, wheel_radius_m: float, track_m: float):
     """Forward speed, yaw rate and lateral speed of the robot-frame origin.
 
@@ -370,11 +390,8 @@ def from_samples(
     strokes_logged = actuator_left_m is not None
     span = t[-1] - t[0]
     if rate_hz is None:
-        # The median step, adjusted so that the grid ends on the last stamp: a
-        # uniformly stamped log then keeps its own time stamps.
-        n = int(round(span / float(np.median(np.diff(t))))) + 1
-        dt = span / (n - 1)
-        grid = np.linspace(t[0], t[-1], n)
+        grid, dt = median_grid(t)
+        n = grid.size
     else:
         if not np.isfinite(rate_hz) or rate_hz <= 0:
             raise ValueError(f"{source}: resample rate must be positive, got {rate_hz!r} Hz")

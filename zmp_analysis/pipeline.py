@@ -63,7 +63,7 @@ class AnalysisOptions:
     rate_hz: float | None = None
     overshoot_threshold_m: float = events.DEFAULT_OVERSHOOT_THRESHOLD_M
     margin_threshold_m: float = events.DEFAULT_MARGIN_THRESHOLD_M
-    filtered_threshold_m: float = cutoff.DEFAULT_FILTERED_THRESHOLD_M
+    filtered_threshold_m: float = events.DEFAULT_FILTERED_THRESHOLD_M
     replay_jobs: int = 1
 
     def __post_init__(self):

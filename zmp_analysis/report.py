@@ -295,7 +295,7 @@ def _fig_spectrum(check, threshold_m: float) -> bytes:
     f = spec.frequency_hz[1:]
     sl = slice(1, None)
     amp = spec.roll_amplitude_rad[sl]
-    floor = np.sqrt(2.0 * spec.roll_noise_psd_rad2_hz * spec.enbw_hz)
+    floor = spec.roll_noise_floor_rad
     ax.loglog(f, np.maximum(amp, 1e-300), color="k", lw=0.9, label=f"roll ({spec.source}) amplitude")
     if floor > 0:
         ax.axhline(floor, color="0.5", ls=":", lw=1.0, label="noise floor")
