@@ -143,7 +143,7 @@ _LAST_PART_MASS_KEY = "'mass_kg'" if "mass_kg" in _LAST_PART else "'density_kg_m
 # --- the corpus: case, how to build it, pieces the one-line message must contain -----
 
 CASES = [
-    # malformed CSV (DESIGN §4.1)
+    # malformed CSV (README, Log format)
     ("missing_required_column", _fixture("missing_required_column.csv"),
      ["line 3 (header)", "missing required column(s) wheel_right_rad_s",
       "found columns: time_s, roll_rad, wheel_left_rad_s, actuator_left_m"]),

@@ -1,7 +1,7 @@
 """Roll posture control: plant, compensator and frequency-domain design analysis.
 
-The linearised roll dynamics of the upper body about the roll axis (paper Eq. 4,
-DESIGN §6) give the plant from the roll moment ``τ`` [N m] to the roll RATE
+The linearised roll dynamics of the upper body about the roll axis (paper Eq. 4)
+give the plant from the roll moment ``τ`` [N m] to the roll RATE
 ``θ̇`` [rad/s]::
 
     P(s) = s / (J s² − h M g)          one unstable pole at +√(hMg/J)
@@ -26,7 +26,7 @@ Presets
 -------
 ``paper``
     The printed values Kc = −30 N m s/rad, ω1 = 2π·0.5 rad/s, ω2 = 2π·15 rad/s.
-    With the signs of DESIGN §3 and the nominal plant (J = 12.8 kg m²,
+    With the toolkit's signs (README, Conventions) and the nominal plant (J = 12.8 kg m²,
     M = 41.5 kg, h = 0.5 m) the bound is J ω1 + hMg/ω2 = 42.37 N m s/rad > 30:
     the closed loop is UNSTABLE (a complex pole pair at about 14.2 ± 11.4j rad/s).
     It becomes stable only if C is multiplied by more than 1.412. The preset is

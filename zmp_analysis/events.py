@@ -881,7 +881,7 @@ def _filtered_content_flag(analysis, check, threshold_m: float) -> Flag:
 
 
 def summary(analysis, events: Events) -> dict:
-    """The content of ``summary.json`` (DESIGN §4.3) for one analysed log.
+    """The content of ``summary.json`` (README, Outputs) for one analysed log.
 
     Parameters
     ----------

@@ -162,7 +162,7 @@ UNIT_SUFFIXES: dict[str, UnitSuffix] = _table(
 )
 
 #: Largest roll angle magnitude a log may hold [rad]. The roll axis lies on the
-#: floor (DESIGN §3), so beyond ±90° the upper body would be inside the floor: that
+#: floor (README, Robot model), so beyond ±90° the upper body would be inside the floor: that
 #: is no motion the robot can make but a wrong unit (degrees in a ``_rad`` column)
 #: or a corrupt column. A roll below this bound but past tip-over is a well-formed
 #: record of a fall: it is analysed, and the report flags lift-off and lost margin.
