@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 import zmp_analysis as za
-from zmp_analysis.simulate import SimulationOptions, simulate
+from zmp_analysis.controller.simulation import SimulationOptions, simulate
 
 CUTOFFS_HZ = (3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
 SEEDS = range(5)

@@ -5,7 +5,7 @@ Usage::
     python benchmarks/bench_batch.py [--repeat 3] [--copies 2] [--solver newton-euler|exudyn]
 
 Copies the bundled logs (``logs/*.csv``) ``--copies`` times into a temporary
-directory and runs :func:`zmp_analysis.batch.run_batch` over them with
+directory and runs :func:`zmp_analysis.reporting.batch.run_batch` over them with
 ``jobs=1`` and ``jobs=2``, ``--repeat`` times each (alternating), into fresh
 temporary output directories. Writes the median wall times and the speed-up
 to ``benchmarks/RESULTS_batch.md``. Also checks that both runs wrote the same
@@ -29,9 +29,9 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
 from zmp_analysis import __version__  # noqa: E402
-from zmp_analysis.batch import run_batch  # noqa: E402
-from zmp_analysis.logs import read_log  # noqa: E402
-from zmp_analysis.pipeline import AnalysisOptions  # noqa: E402
+from zmp_analysis.reporting.batch import run_batch  # noqa: E402
+from zmp_analysis.io.logfile import read_log  # noqa: E402
+from zmp_analysis.analysis.pipeline import AnalysisOptions  # noqa: E402
 
 
 def main(argv=None) -> int:

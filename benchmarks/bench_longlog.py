@@ -14,7 +14,7 @@ process, which reports its wall time and its peak resident set size
 C++ included):
 
 1. Newton–Euler, chunked, the whole job as ``zmp-analyze`` runs it
-   (:func:`zmp_analysis.longlog.write_long_report`: validation pass, chunked
+   (:func:`zmp_analysis.analysis.longlog.write_long_report`: validation pass, chunked
    kinematics and solve, ``timeseries.csv`` written chunk by chunk, events,
    summary, figures, HTML), ``--repeats`` times; the same on a tenth of the
    log (memory against length).
@@ -84,9 +84,9 @@ def child(mode: str, log: str, out: str) -> dict:
     import numpy as np
     import pandas as pd
 
-    from zmp_analysis import events, longlog, pipeline
-    from zmp_analysis.logs import read_log
-    from zmp_analysis.robot import load_robot
+    from zmp_analysis.analysis import events, longlog, pipeline
+    from zmp_analysis.io.logfile import read_log
+    from zmp_analysis.model.robot import load_robot
 
     robot = load_robot()
     rss_imports = _rss_bytes()
@@ -257,7 +257,7 @@ def write_results(path, runs, samples, size, began, load_start, load_end, unchun
 
     first = runs["ne-chunked-report"][0]
     lines = [
-        "# Long logs: an hour at 1 kHz in chunks (zmp_analysis.longlog)",
+        "# Long logs: an hour at 1 kHz in chunks (zmp_analysis.analysis.longlog)",
         "",
         f"`python benchmarks/bench_longlog.py` (started {began}).",
         "",

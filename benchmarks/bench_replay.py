@@ -11,11 +11,11 @@ bundled robot:
    min and max of ``--repeats`` runs, kinematics prepared once outside the
    timing; then the split of one replay into ``build_model``, exudyn's
    ``SolveSystem`` and the result extraction, with Newton iterations per step.
-2. :func:`zmp_analysis.newton_euler.solve` throughput on the same trajectory
+2. :func:`zmp_analysis.dynamics.newton_euler.solve` throughput on the same trajectory
    and on the log tiled ten times (120 s), and the per-sample time ratio
    exudyn / Newton–Euler.
-3. :func:`zmp_analysis.logs.read_log` and
-   :func:`zmp_analysis.kinematics.prescribe` on the log.
+3. :func:`zmp_analysis.io.logfile.read_log` and
+   :func:`zmp_analysis.dynamics.kinematics.prescribe` on the log.
 4. Peak memory growth against trajectory length. exudyn allocates in C++,
    invisible to tracemalloc, so each length runs in a fresh subprocess that
    resets the kernel's resident high-water mark (``/proc/self/clear_refs``)
@@ -30,7 +30,7 @@ bundled robot:
 
 The trajectories for the memory series are synthetic: a constant turn
 (1 m/s, 0.6 rad/s) with the steady lean plus a 0.02 rad, 0.5 Hz roll
-sinusoid, built with :func:`zmp_analysis.kinematics.from_samples` at 1 kHz.
+sinusoid, built with :func:`zmp_analysis.dynamics.kinematics.from_samples` at 1 kHz.
 
 Writes the results to ``benchmarks/RESULTS_replay.md`` (``--quick``: a shorter
 run that writes only when ``--out`` is given).
@@ -59,9 +59,9 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
 from zmp_analysis import __version__, analyze  # noqa: E402
-from zmp_analysis import kinematics, newton_euler  # noqa: E402
-from zmp_analysis.logs import read_log  # noqa: E402
-from zmp_analysis.robot import GRAVITY_M_S2, load_robot  # noqa: E402
+from zmp_analysis.dynamics import kinematics, newton_euler  # noqa: E402
+from zmp_analysis.io.logfile import read_log  # noqa: E402
+from zmp_analysis.model.robot import GRAVITY_M_S2, load_robot  # noqa: E402
 
 LOG_PATH = ROOT / "logs" / "turning_default.csv"
 RATE_HZ = 1000.0
@@ -184,7 +184,7 @@ def child_memory(length_s: float) -> dict:
 
     import psutil
 
-    from zmp_analysis.replay import replay
+    from zmp_analysis.dynamics.replay import replay
 
     robot = load_robot()
     replay(synthetic_trajectory(0.2, robot), robot)  # exudyn's one-off start-up allocations
@@ -318,7 +318,7 @@ def main(argv=None) -> int:
         print(json.dumps(child_memory(args.child_memory)))
         return 0
 
-    from zmp_analysis import replay as replay_module
+    from zmp_analysis.dynamics import replay as replay_module
 
     repeats = args.repeats if args.repeats is not None else (2 if args.quick else 5)
     if repeats < 1:

@@ -4,8 +4,8 @@ Usage::
 
     python benchmarks/bench_simulate.py [--repeat 5]
 
-Runs :func:`zmp_analysis.simulate.simulate_core` (the integration alone, no
-robot or file I/O) and :func:`zmp_analysis.simulate.simulate` (plus the log
+Runs :func:`zmp_analysis.controller.simulation.simulate_core` (the integration alone, no
+robot or file I/O) and :func:`zmp_analysis.controller.simulation.simulate` (plus the log
 columns from the bundled robot) for each case, ``--repeat`` times, and writes
 the median wall times to ``benchmarks/RESULTS_simulate.md``.
 """
@@ -24,8 +24,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from zmp_analysis import __version__  # noqa: E402
-from zmp_analysis.robot import load_robot  # noqa: E402
-from zmp_analysis.simulate import SimulationOptions, simulate, simulate_core  # noqa: E402
+from zmp_analysis.model.robot import load_robot  # noqa: E402
+from zmp_analysis.controller.simulation import SimulationOptions, simulate, simulate_core  # noqa: E402
 
 CASES = [
     ("turning", "proposed, 12 s, 1 kHz", SimulationOptions()),

@@ -31,7 +31,7 @@ import json, sys, time
 root, jobs = sys.argv[1], int(sys.argv[2])
 sys.path.insert(0, root)
 import zmp_analysis as za
-from zmp_analysis import kinematics, replay
+from zmp_analysis.dynamics import kinematics, replay
 robot = za.load_robot(f"{root}/cad/pr1/robot.toml")
 traj = kinematics.prescribe(za.read_log(f"{root}/logs/turning_default.csv"), robot)
 start = time.perf_counter()

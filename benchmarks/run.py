@@ -7,7 +7,7 @@ Usage::
 Stages (each in a fresh child process, so that its memory figures are its own):
 
 ``simulate``
-    :func:`zmp_analysis.simulate.simulate` of the ``turning`` scenario
+    :func:`zmp_analysis.controller.simulation.simulate` of the ``turning`` scenario
     (default controller, 12 s at 1 kHz; ``--quick``: 3 s). Samples/s = log
     samples per second of wall time.
 ``newton_euler``
@@ -132,7 +132,7 @@ def _short_log(log, n: int, name: str):
 
 def _setup_simulate(cfg: dict) -> dict:
     from zmp_analysis import load_robot
-    from zmp_analysis import simulate as sim
+    from zmp_analysis.controller import simulation as sim
 
     robot = load_robot()
     options = sim.SimulationOptions(duration_s=QUICK_SIM_DURATION_S) if cfg["quick"] else sim.SimulationOptions()
@@ -145,7 +145,7 @@ def _setup_simulate(cfg: dict) -> dict:
         "call": call,
         "trace": True,
         "input": {
-            "function": "zmp_analysis.simulate.simulate",
+            "function": "zmp_analysis.controller.simulation.simulate",
             "scenario": SIM_SCENARIO,
             "options": (f"SimulationOptions(duration_s={QUICK_SIM_DURATION_S})" if cfg["quick"]
                         else "SimulationOptions()"),
@@ -647,7 +647,7 @@ def aggregate(stage: str, runs: list[dict]) -> dict:
 
 
 STAGE_DESCRIPTIONS = {
-    "simulate": "closed-loop simulation, zmp_analysis.simulate.simulate('turning'), wall time per log",
+    "simulate": "closed-loop simulation, zmp_analysis.controller.simulation.simulate('turning'), wall time per log",
     "newton_euler": "zmp_analysis.analyze(log, solver='newton-euler'), log read beforehand",
     "exudyn": "zmp_analysis.analyze(log, solver='exudyn'), log read beforehand",
     "exudyn_parallel": f"the same with AnalysisOptions(replay_jobs={PARALLEL_REPLAY_JOBS}): one log's replay over "

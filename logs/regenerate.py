@@ -4,7 +4,7 @@ Usage (from the repository root or anywhere)::
 
     python logs/regenerate.py
 
-Writes the files listed in :data:`zmp_analysis.simulate.BUNDLED_LOGS`
+Writes the files listed in :data:`zmp_analysis.controller.simulation.BUNDLED_LOGS`
 (scenario and options of each) with the bundled robot description. The logs
 are deterministic: no sensor noise, fixed seeds, no timestamps in the header;
 only the ``package_version`` header line follows the installed package.
@@ -18,7 +18,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from zmp_analysis.simulate import regenerate_logs  # noqa: E402
+from zmp_analysis.controller.simulation import regenerate_logs  # noqa: E402
 
 
 def main() -> int:

@@ -25,10 +25,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from zmp_analysis.cli import main
+from zmp_analysis.cli.app import main
 from zmp_analysis.errors import LogFormatError
-from zmp_analysis.kinematics import DEFAULT_CUTOFF_HZ
-from zmp_analysis.logs import (
+from zmp_analysis.dynamics.kinematics import DEFAULT_CUTOFF_HZ
+from zmp_analysis.io.logfile import (
     MAX_ABS_ROLL_RAD,
     MAX_ABS_WHEEL_RATE_RAD_S,
     MAX_TIME_STEP_S,
@@ -38,7 +38,7 @@ from zmp_analysis.logs import (
     read_log,
     write_log,
 )
-from zmp_analysis.robot import bundled_robot_path, load_robot
+from zmp_analysis.model.robot import bundled_robot_path, load_robot
 from cli_command import cli_command
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -238,7 +238,7 @@ def test_corpus_has_every_kind_and_every_fixture_is_used():
 
 def _run_in_process(args, capsys) -> SimpleNamespace:
     """The CLI's main() in this process: an exception escaping it fails the test."""
-    from zmp_analysis import cli
+    from zmp_analysis.cli import app as cli
 
     capsys.readouterr()
     try:
@@ -529,7 +529,7 @@ def test_batch_and_api_apply_the_physical_limits(tmp_path):
     # the implausible log with a LogFormatError naming the column, and a batch must
     # list it as failed (exit 1) while still writing the good log's report.
     import zmp_analysis as za
-    from zmp_analysis.batch import run_batch
+    from zmp_analysis.reporting.batch import run_batch
 
     bad = BAD / "wheel_rate_implausible.csv"
     with pytest.raises(za.LogFormatError, match="wheel_"):
@@ -548,7 +548,7 @@ _CLI_IN_CHILD = """
 import json, resource, subprocess, sys
 timing, args = sys.argv[1], json.loads(sys.argv[2])
 grandchild = ("import json, sys, time\\n"
-              "from zmp_analysis.cli import main\\n"
+              "from zmp_analysis.cli.app import main\\n"
               "begin = time.perf_counter()\\n"
               "code = main(sys.argv[2:])\\n"
               "open(sys.argv[1], 'w').write(json.dumps(time.perf_counter() - begin))\\n"
@@ -701,7 +701,7 @@ def test_memory_error_while_reading_is_one_line(tmp_path, monkeypatch, capsys):
     # A log too large for the memory left (simulated: the cell split raises
     # MemoryError, as it does under a memory limit). Fails if the MemoryError escapes
     # as a traceback instead of one line naming the file, exit 2, on either path.
-    from zmp_analysis import logs
+    from zmp_analysis.io import logfile as logs
 
     def no_memory(*args, **kwargs):
         raise MemoryError
@@ -714,7 +714,7 @@ def test_memory_error_while_reading_is_one_line(tmp_path, monkeypatch, capsys):
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.splitlines() == [
             f"zmp-analyze: {BAD / 'non_numeric_cell.csv'}: not enough memory to read the log (0 MB)"
-            + ("" if extra else "; a long log is read in bounded memory by zmp_analysis.longlog "
+            + ("" if extra else "; a long log is read in bounded memory by zmp_analysis.analysis.longlog "
                "(zmp-analyze --chunk-samples N)")]
 
 
@@ -750,7 +750,7 @@ def test_bidi_controls_in_metadata_do_not_reach_the_report_raw(tmp_path, capsys)
     # (and reorder what follows it) in report.html. Fails if any of the embedding,
     # override or isolate controls appears raw in the page, or if it is not shown as
     # its visible escape text instead.
-    from zmp_analysis.report import _esc
+    from zmp_analysis.reporting.report import _esc
 
     value = "run 7 " + _BIDI + " done"
     log = LogData.from_frame(_log_frame(), {"operator": value})
@@ -783,7 +783,7 @@ def test_stream_refuses_a_log_appended_during_the_second_pass(tmp_path):
     # at the validated rows and analyse the file as if complete (the change check sat
     # after the last block, which a reader stopping at the rows it needs never asks
     # for). Fails unless the block that completes the validated rows is refused.
-    from zmp_analysis import longlog
+    from zmp_analysis.analysis import longlog
 
     path = _growing_log(tmp_path)
     stream = longlog.LogStream(path, block_bytes=4096)
@@ -803,7 +803,7 @@ def test_stream_refuses_a_log_appended_during_the_second_pass(tmp_path):
 def test_stream_refuses_a_log_appended_between_passes_or_during_the_first(tmp_path):
     # Fails unless a file grown after validation is refused at the first block of the
     # next pass, and a file grown while it is validated is refused at once.
-    from zmp_analysis import longlog
+    from zmp_analysis.analysis import longlog
 
     path = _growing_log(tmp_path)
     stream = longlog.LogStream(path, block_bytes=4096)

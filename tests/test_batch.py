@@ -1,4 +1,4 @@
-"""Batch runs: serial, process pool and dask.distributed (zmp_analysis.batch)."""
+"""Batch runs: serial, process pool and dask.distributed (zmp_analysis.reporting.batch)."""
 
 import csv
 import html
@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from zmp_analysis.batch import SUMMARY_COLUMNS, expand_paths, run_batch
+from zmp_analysis.reporting.batch import SUMMARY_COLUMNS, expand_paths, run_batch
 from zmp_analysis.errors import ZmpError
-from zmp_analysis.logs import LogData, read_log, write_log
-from zmp_analysis.pipeline import AnalysisOptions
-from zmp_analysis.simulate import SimulationOptions, simulate
+from zmp_analysis.io.logfile import LogData, read_log, write_log
+from zmp_analysis.analysis.pipeline import AnalysisOptions
+from zmp_analysis.controller.simulation import SimulationOptions, simulate
 
 OPTIONS = AnalysisOptions(solver="newton-euler")
 BROKEN_MESSAGE = "non-numeric cell 'abc'"
@@ -156,7 +156,7 @@ def test_report_names_keep_distinct_logs_apart():
     # stem plus 8 hex digits of its SHA-1, then -2, -3, ...).
     import hashlib
 
-    from zmp_analysis.batch import report_names
+    from zmp_analysis.reporting.batch import report_names
 
     names = report_names(["a/run.csv", "b/run.csv", "café.csv", "cafè.csv", "Run.csv", "summary.csv.csv"])
     assert names[:2] == ["run", "run-2"]
@@ -169,7 +169,7 @@ def test_report_names_keep_distinct_logs_apart():
 def test_same_stem_in_one_single_run_gives_two_reports(logs_dir, tmp_path, capsys):
     # Fails if `zmp-analyze a/turn_a.csv b/turn_a.csv --out X` writes both
     # reports to X/turn_a (the second replacing the first, exit 0 regardless).
-    from zmp_analysis.cli import main
+    from zmp_analysis.cli.app import main
 
     other = tmp_path / "other"
     other.mkdir()
@@ -204,7 +204,7 @@ def test_batch_does_not_read_its_own_outputs(logs_dir, tmp_path):
 def test_out_that_is_a_file_is_one_clear_line(logs_dir, tmp_path, capsys):
     # Fails if --out naming an existing file gives the bare "File exists" of
     # mkdir, a traceback, or an exit status other than 2, in either command.
-    from zmp_analysis.cli import main
+    from zmp_analysis.cli.app import main
 
     target = tmp_path / "taken"
     target.write_text("not a directory")
@@ -282,8 +282,8 @@ def test_batch_loads_the_robot_once_and_refuses_a_bad_one_up_front(tmp_path, mon
     # The robot is the same for every log: a serial batch of two logs loads it
     # once (fails if each log reloads it), and a bad --robot fails the batch once,
     # before anything is written, with one line and exit 2.
-    import zmp_analysis.batch as batch_mod
-    from zmp_analysis.cli import main
+    import zmp_analysis.reporting.batch as batch_mod
+    from zmp_analysis.cli.app import main
 
     src = Path(__file__).resolve().parents[1] / "logs" / "push_default.csv"
     logs = tmp_path / "logs"

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from zmp_analysis.cli import main
+from zmp_analysis.cli.app import main
 
 ROOT = Path(__file__).resolve().parent.parent
 LOGS = ROOT / "logs"

@@ -1,4 +1,4 @@
-"""Tests of zmp_analysis.control: plant, compensator and the design analysis.
+"""Tests of zmp_analysis.controller.design: plant, compensator and the design analysis.
 
 References are hand derivations from the symbols (characteristic polynomial,
 Routh–Hurwitz bound, compensator partial fractions) and an independent
@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from zmp_analysis import control as zc
+from zmp_analysis.controller import design as zc
 
 PLANT = zc.PlantParameters()  # the paper's J = 12.8, M = 41.5, h = 0.5, g = 9.81
 J, M, H, G = 12.8, 41.5, 0.5, 9.81

@@ -10,13 +10,13 @@ import pytest
 from scipy import signal
 
 import zmp_analysis as za
-from zmp_analysis import cutoff
-from zmp_analysis.cli import main
-from zmp_analysis.events import find_events
-from zmp_analysis.kinematics import FILTER_ORDER
-from zmp_analysis.logs import LogData
-from zmp_analysis.robot import GRAVITY_M_S2, load_robot
-from zmp_analysis.simulate import SimulationOptions, simulate
+from zmp_analysis.analysis import cutoff
+from zmp_analysis.cli.app import main
+from zmp_analysis.analysis.events import find_events
+from zmp_analysis.dynamics.kinematics import FILTER_ORDER
+from zmp_analysis.io.logfile import LogData
+from zmp_analysis.model.robot import GRAVITY_M_S2, load_robot
+from zmp_analysis.controller.simulation import SimulationOptions, simulate
 
 LOGS = Path(__file__).resolve().parents[1] / "logs"
 

@@ -1,4 +1,4 @@
-"""Steady windows, transients, step metrics and flags (zmp_analysis.events)."""
+"""Steady windows, transients, step metrics and flags (zmp_analysis.analysis.events)."""
 
 import json
 import math
@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from zmp_analysis.events import (
+from zmp_analysis.analysis.events import (
     DEFAULT_SETTLE_S,
     DEFAULT_SMOOTH_S,
     Events,
@@ -403,7 +403,7 @@ def test_summary_fields():
 
 
 def _bundled(name, solver="newton-euler"):
-    from zmp_analysis.pipeline import analyze
+    from zmp_analysis.analysis.pipeline import analyze
 
     return analyze(ROOT / "logs" / name, solver=solver)
 
@@ -477,8 +477,8 @@ def test_noisy_turning_log_keeps_its_windows():
     # signal: rate blips must not split the steady windows. The yaw ramps of
     # the scenario span 3–4 s and 8–9 s; the smoothing half-length and the
     # noise move the detected edges by a few samples only (0.1 s allowed).
-    from zmp_analysis.pipeline import analyze
-    from zmp_analysis.simulate import SimulationOptions, simulate
+    from zmp_analysis.analysis.pipeline import analyze
+    from zmp_analysis.controller.simulation import SimulationOptions, simulate
 
     log = simulate("turning", SimulationOptions(noise=3.0, seed=1))
     ev = find_events(analyze(log, solver="newton-euler"))

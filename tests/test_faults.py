@@ -26,15 +26,16 @@ import pandas as pd
 import pytest
 from PIL import Image
 
-from zmp_analysis import _files, batch, report
-from zmp_analysis._files import TEMP_PATTERN, clean_stale, write_atomic
-from zmp_analysis.batch import run_batch
-from zmp_analysis.cli import main
-from zmp_analysis.events import find_events
-from zmp_analysis.logs import write_log
-from zmp_analysis.pipeline import AnalysisOptions, analyze
-from zmp_analysis.report import REPORT_FILES, write_report
-from zmp_analysis.simulate import SimulationOptions, simulate
+from zmp_analysis.io import files as _files
+from zmp_analysis.reporting import batch, report
+from zmp_analysis.io.files import TEMP_PATTERN, clean_stale, write_atomic
+from zmp_analysis.reporting.batch import run_batch
+from zmp_analysis.cli.app import main
+from zmp_analysis.analysis.events import find_events
+from zmp_analysis.io.logfile import write_log
+from zmp_analysis.analysis.pipeline import AnalysisOptions, analyze
+from zmp_analysis.reporting.report import REPORT_FILES, write_report
+from zmp_analysis.controller.simulation import SimulationOptions, simulate
 from cli_command import cli_command
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="POSIX signals, fork and flock")
@@ -224,7 +225,7 @@ SITECUSTOMIZE = '''
 import os, signal
 _victim = os.environ.get("ZMP_TEST_KILL_LOG")
 if _victim:
-    from zmp_analysis import report
+    from zmp_analysis.reporting import report
     _real = report.write_synced
 
     def write_synced(path, data):

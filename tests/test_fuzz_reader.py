@@ -1,6 +1,6 @@
 """Property-based fuzzing of the log reader: malformed input is a LogFormatError, nothing else.
 
-Three generators feed :func:`zmp_analysis.logs.read_log`: random bytes (alone, or
+Three generators feed :func:`zmp_analysis.io.logfile.read_log`: random bytes (alone, or
 behind a valid metadata block and header); near-valid CSV files made from a valid log
 by a random list of mutations (cells replaced by random text, unicode or huge numbers,
 rows dropped, duplicated or truncated, stray or balanced quotes, header columns
@@ -32,7 +32,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from zmp_analysis.errors import LogFormatError
-from zmp_analysis.logs import (
+from zmp_analysis.io.logfile import (
     REQUIRED_COLUMNS,
     UNIT_SUFFIXES,
     LogData,

@@ -7,8 +7,8 @@ import pytest
 from scipy import signal
 
 import zmp_analysis as za
-from zmp_analysis import kinematics, newton_euler, zmp
-from zmp_analysis.kinematics import from_samples
+from zmp_analysis.dynamics import kinematics, newton_euler, zmp
+from zmp_analysis.dynamics.kinematics import from_samples
 
 LOGS = Path(__file__).resolve().parent.parent / "logs"
 

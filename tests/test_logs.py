@@ -1,4 +1,4 @@
-"""Tests of zmp_analysis.logs: reading, validating and writing experiment logs.
+"""Tests of zmp_analysis.io.logfile: reading, validating and writing experiment logs.
 
 The broken inputs are fixture files in tests/data/ (one per error kind); their
 expected line numbers were counted by hand in the files.
@@ -15,9 +15,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from zmp_analysis import longlog
+from zmp_analysis.analysis import longlog
 from zmp_analysis.errors import LogFormatError
-from zmp_analysis.logs import (
+from zmp_analysis.io.logfile import (
     COLUMNS,
     MAX_LINE_BYTES,
     MAX_METADATA_CHARS,

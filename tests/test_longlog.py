@@ -1,4 +1,4 @@
-"""Long logs in bounded memory (zmp_analysis.longlog): chunked results equal unchunked ones."""
+"""Long logs in bounded memory (zmp_analysis.analysis.longlog): chunked results equal unchunked ones."""
 
 import gc
 import json
@@ -13,10 +13,12 @@ import pandas as pd
 import pytest
 from scipy import signal
 
-from zmp_analysis import events, kinematics, longlog, pipeline, report
-from zmp_analysis.cli import main
-from zmp_analysis.logs import LogData, PhysicalLimits, read_log, write_log
-from zmp_analysis.robot import GRAVITY_M_S2, load_robot
+from zmp_analysis.analysis import events, longlog, pipeline
+from zmp_analysis.dynamics import kinematics
+from zmp_analysis.reporting import report
+from zmp_analysis.cli.app import main
+from zmp_analysis.io.logfile import LogData, PhysicalLimits, read_log, write_log
+from zmp_analysis.model.robot import GRAVITY_M_S2, load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 TURNING = ROOT / "logs" / "turning_default.csv"
@@ -380,10 +382,10 @@ def test_heading_and_path_continue_across_chunk_boundaries(ne_pair):
 
 
 def _live_replay_closures() -> int:
-    """Functions made inside zmp_analysis.replay (a model's drive) still alive."""
+    """Functions made inside zmp_analysis.dynamics.replay (a model's drive) still alive."""
     gc.collect()
     return sum(1 for o in gc.get_objects()
-               if isinstance(o, types.FunctionType) and o.__module__ == "zmp_analysis.replay"
+               if isinstance(o, types.FunctionType) and o.__module__ == "zmp_analysis.dynamics.replay"
                and "<locals>" in o.__qualname__)
 
 

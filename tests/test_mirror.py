@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import zmp_analysis as za
-from zmp_analysis import kinematics, newton_euler, zmp
-from zmp_analysis.logs import LogData
+from zmp_analysis.dynamics import kinematics, newton_euler, zmp
+from zmp_analysis.io.logfile import LogData
 
 LOGS = Path(__file__).resolve().parent.parent / "logs"
 CUTOFF_HZ = 5.0
@@ -68,7 +68,7 @@ def solve(log, robot, solver):
     if solver == "newton-euler":
         forces = newton_euler.solve(traj, robot)
     else:
-        from zmp_analysis import replay
+        from zmp_analysis.dynamics import replay
 
         forces = replay.replay(traj, robot)
     return traj, forces, zmp.zmp_frame(forces)

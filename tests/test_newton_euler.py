@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from zmp_analysis import newton_euler
-from zmp_analysis.kinematics import from_samples
-from zmp_analysis.robot import GRAVITY_M_S2, load_robot
-from zmp_analysis.zmp import zmp_frame
+from zmp_analysis.dynamics import newton_euler
+from zmp_analysis.dynamics.kinematics import from_samples
+from zmp_analysis.model.robot import GRAVITY_M_S2, load_robot
+from zmp_analysis.dynamics.zmp import zmp_frame
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import re
 import numpy as np
 import pytest
 
-from zmp_analysis.cli import main
+from zmp_analysis.cli.app import main
 
 FIGURES = (7, 8, 9, 10, 12, 13, 14, 15, 18)
 

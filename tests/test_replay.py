@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 
 from zmp_analysis.errors import SolverError
-from zmp_analysis.kinematics import Trajectory
+from zmp_analysis.dynamics.kinematics import Trajectory
 
-replay = pytest.importorskip("zmp_analysis.replay")
+replay = pytest.importorskip("zmp_analysis.dynamics.replay")
 
 G = 9.81  # [m/s^2], the package's standard gravity
 BODIES = ("upper", "leg_left", "leg_right", "wheel_left", "wheel_right")
@@ -81,7 +81,7 @@ def robot(request):
     """The stand-in above and the bundled PR1 description (robot.py)."""
     if request.param == "standin":
         return standin_robot()
-    from zmp_analysis.robot import load_robot
+    from zmp_analysis.model.robot import load_robot
 
     return load_robot()
 
@@ -637,7 +637,7 @@ def test_bad_trajectory_is_rejected(robot):
 def test_graphics_attach_part_meshes():
     # graphics=True puts every part's mesh, moved into its body's frame, on
     # the body; the replay results do not change (graphics carry no physics).
-    from zmp_analysis.robot import load_robot
+    from zmp_analysis.model.robot import load_robot
 
     robot = load_robot()
     traj = steady_trajectory(robot, 0.2, 0.1, 0.01, n=6)
@@ -669,9 +669,9 @@ def test_bundled_log_agrees_with_newton_euler(log_name):
     # that at 1 ms); 5e-6 m bounds both. The ZMP band of interest is 10 mm.
     from pathlib import Path
 
-    from zmp_analysis import kinematics, newton_euler
-    from zmp_analysis.logs import read_log
-    from zmp_analysis.robot import load_robot
+    from zmp_analysis.dynamics import kinematics, newton_euler
+    from zmp_analysis.io.logfile import read_log
+    from zmp_analysis.model.robot import load_robot
 
     robot = load_robot()
     log = read_log(Path(__file__).resolve().parents[1] / "logs" / log_name)
@@ -701,9 +701,9 @@ def test_parallel_replay_joins_its_parts_seamlessly():
     # without warm-up (the start-up transient).
     from pathlib import Path
 
-    from zmp_analysis import kinematics
-    from zmp_analysis.logs import read_log
-    from zmp_analysis.robot import load_robot
+    from zmp_analysis.dynamics import kinematics
+    from zmp_analysis.io.logfile import read_log
+    from zmp_analysis.model.robot import load_robot
 
     robot = load_robot()
     log = read_log(Path(__file__).resolve().parents[1] / "logs" / "turning_default.csv")

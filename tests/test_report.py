@@ -1,4 +1,4 @@
-"""HTML/PNG/CSV/JSON report of one log (zmp_analysis.report)."""
+"""HTML/PNG/CSV/JSON report of one log (zmp_analysis.reporting.report)."""
 
 import base64
 import html
@@ -9,12 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from zmp_analysis import report
-from zmp_analysis.events import find_events
-from zmp_analysis.logs import LogData
-from zmp_analysis.pipeline import analyze
-from zmp_analysis.report import REPORT_FILES, _decimate, write_report
-from zmp_analysis.simulate import SimulationOptions, simulate
+from zmp_analysis.reporting import report
+from zmp_analysis.analysis.events import find_events
+from zmp_analysis.io.logfile import LogData
+from zmp_analysis.analysis.pipeline import analyze
+from zmp_analysis.reporting.report import REPORT_FILES, _decimate, write_report
+from zmp_analysis.controller.simulation import SimulationOptions, simulate
 
 HOSTILE = {
     "note": "<script>alert(1)</script>",
@@ -171,7 +171,7 @@ def test_swap_failure_restores_previous_report(turning, tmp_path, monkeypatch):
 
     # The two-rename path (where an atomic exchange is not available): the old
     # report is moved aside, then the new one fails to move in.
-    from zmp_analysis import _files
+    from zmp_analysis.io import files as _files
 
     monkeypatch.setattr(_files, "_exchange", lambda a, b: False)
     monkeypatch.setattr(report.os, "rename", rename)
@@ -201,7 +201,7 @@ def test_full_length_report_draws_decimated_curves(tmp_path, monkeypatch):
 
     from matplotlib.axes import Axes
 
-    from zmp_analysis.report import MAX_PLOT_POINTS
+    from zmp_analysis.reporting.report import MAX_PLOT_POINTS
 
     sizes = []
     original = Axes.plot

@@ -1,4 +1,4 @@
-"""Tests of zmp_analysis.robot: mesh primitives, mass properties, the PR1 description."""
+"""Tests of zmp_analysis.model.robot: mesh primitives, mass properties, the PR1 description."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest
 import trimesh
 
 from zmp_analysis.errors import ModelError
-from zmp_analysis.robot import (
+from zmp_analysis.model.robot import (
     BODIES,
     MassProperties,
     box_mesh,
@@ -515,7 +515,7 @@ _BAD_ROBOT_CASES = {
 
 def _model_cli(path: Path, capsys) -> tuple[int, str, str, list]:
     """Run ``zmp-analyze model --robot PATH --json`` in-process; also return the warnings it raised."""
-    from zmp_analysis.cli import main
+    from zmp_analysis.cli.app import main
 
     with warnings.catch_warnings(record=True) as caught:
         # pytest records warnings itself, so they would not reach capsys' stderr: record them here
@@ -687,7 +687,7 @@ def test_oversized_mesh_refused_before_it_is_loaded(tmp_path, capsys, monkeypatc
 
 def test_mesh_face_limit_is_the_face_count(monkeypatch):
     # the wheel mesh has 4 x 128 = 512 faces (cylinder_mesh): a limit of 511 refuses it, 512 not
-    from zmp_analysis import robot as robot_mod
+    from zmp_analysis.model import robot as robot_mod
 
     monkeypatch.setattr(robot_mod, "MAX_MESH_FACES", 511)
     _expect_model_error(SMALL_TOML, "wheel_left.stl", "mesh has 512 faces, above the limit of 511")
@@ -699,7 +699,7 @@ def test_numerical_warning_in_mass_properties_is_an_error(tmp_path, capsys, monk
     # No valid number reaches an overflow any more, so one is injected into the mass
     # computation: a real numpy overflow warning must become a one-line ModelError
     # naming the part, and nothing may reach stderr.
-    from zmp_analysis import robot as robot_mod
+    from zmp_analysis.model import robot as robot_mod
 
     original = robot_mod.MassProperties.from_mesh
 

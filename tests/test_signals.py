@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from zmp_analysis import _files
-from zmp_analysis.logs import write_log
-from zmp_analysis.simulate import SimulationOptions, simulate
+from zmp_analysis.io import files as _files
+from zmp_analysis.io.logfile import write_log
+from zmp_analysis.controller.simulation import SimulationOptions, simulate
 from cli_command import cli_command
 
 psutil = pytest.importorskip("psutil")

@@ -1,4 +1,4 @@
-"""Tests of zmp_analysis.simulate: the closed-loop time simulation.
+"""Tests of zmp_analysis.controller.simulation: the closed-loop time simulation.
 
 References: analytic steady states of Eq. (2) (hand-solved), the stick band
 asin(Fc/(hMg)), the paper's Eqs. (9)-(10) and Figs. 12-13 (section 5.1),
@@ -16,11 +16,11 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from zmp_analysis import simulate as zs
-from zmp_analysis.cli import main as cli_main
-from zmp_analysis.control import PlantParameters, stick_band_rad
+from zmp_analysis.controller import simulation as zs
+from zmp_analysis.cli.app import main as cli_main
+from zmp_analysis.controller.design import PlantParameters, stick_band_rad
 from zmp_analysis.errors import SimulationError
-from zmp_analysis.logs import read_log
+from zmp_analysis.io.logfile import read_log
 
 PLANT = PlantParameters()  # J = 12.8, M = 41.5, h = 0.5, g = 9.81
 J, M, H, G = 12.8, 41.5, 0.5, 9.81
@@ -331,7 +331,7 @@ def test_invalid_options_raise_value_error(scenario, kw, message):
 
 @pytest.fixture(scope="module")
 def robot():
-    from zmp_analysis.robot import load_robot
+    from zmp_analysis.model.robot import load_robot
 
     return load_robot()
 
@@ -378,7 +378,7 @@ def test_bundled_logs_regenerate_byte_for_byte(name, robot, tmp_path):
     bundled = LOGS / name
     if not bundled.exists():
         pytest.skip(f"{bundled} not generated yet (python logs/regenerate.py)")
-    from zmp_analysis.logs import write_log
+    from zmp_analysis.io.logfile import write_log
 
     scenario, options = zs.BUNDLED_LOGS[name]
     out = write_log(zs.simulate(scenario, options, robot), tmp_path / name)

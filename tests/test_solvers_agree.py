@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import zmp_analysis as za
-from zmp_analysis import kinematics, newton_euler, replay, zmp
+from zmp_analysis.dynamics import kinematics, newton_euler, replay, zmp
 
 LOGS = Path(__file__).resolve().parent.parent / "logs"
 

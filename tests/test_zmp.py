@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from zmp_analysis.zmp import support_margin, zmp_frame, zmp_from_contacts
+from zmp_analysis.dynamics.zmp import support_margin, zmp_frame, zmp_from_contacts
 
 TRIANGLE = np.array([[0.0, 0.2], [0.0, -0.2], [-0.6, 0.0]])  # left, right, rear [m]
 

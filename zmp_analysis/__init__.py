@@ -19,14 +19,14 @@ try:
 except _metadata.PackageNotFoundError:  # running from a source tree without install
     __version__ = "0.0.0+source"
 
-from .errors import LogFormatError, ModelError, SimulationError, SolverError, ZmpError
-from .logs import LogData, read_log, write_log
-from .robot import MassProperties, Part, Robot, load_robot
-from .kinematics import Trajectory, prescribe
-from .pipeline import Analysis, AnalysisOptions, analyze
-from .events import Events, find_events, summary
-from .report import write_report
-from .batch import BatchResult, run_batch
+from zmp_analysis.errors import LogFormatError, ModelError, SimulationError, SolverError, ZmpError
+from zmp_analysis.io.logfile import LogData, read_log, write_log
+from zmp_analysis.model.robot import MassProperties, Part, Robot, load_robot
+from zmp_analysis.dynamics.kinematics import Trajectory, prescribe
+from zmp_analysis.analysis.pipeline import Analysis, AnalysisOptions, analyze
+from zmp_analysis.analysis.events import Events, find_events, summary
+from zmp_analysis.reporting.report import write_report
+from zmp_analysis.reporting.batch import BatchResult, run_batch
 
 __all__ = [
     "__version__",

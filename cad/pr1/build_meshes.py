@@ -8,7 +8,7 @@ Usage (from the repository root)::
 
 Every part of ``robot.toml`` carries a ``shape`` table (box, cylinder or shell,
 dimensions in metres, robot frame at nominal stance); this script meshes each
-shape with the primitives of :mod:`zmp_analysis.robot` and writes it as a
+shape with the primitives of :mod:`zmp_analysis.model.robot` and writes it as a
 byte-for-byte reproducible binary STL under the part's ``mesh`` name.
 
 ``--calibrate`` solves the three free parameters named in the ``[calibration]``
@@ -27,10 +27,10 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 try:
-    from zmp_analysis import robot as robot_mod
+    from zmp_analysis.model import robot as robot_mod
 except ImportError:  # running from a checkout without the package installed
     sys.path.insert(0, str(HERE.parent.parent))
-    from zmp_analysis import robot as robot_mod
+    from zmp_analysis.model import robot as robot_mod
 
 
 def _calibrate(toml_path: Path) -> int:

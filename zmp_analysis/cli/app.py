@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import ZmpError, one_line
+from zmp_analysis.errors import ZmpError, one_line
 
 __all__ = ["main"]
 
@@ -108,7 +108,7 @@ MAX_DEFAULT_REPLAY_JOBS = 4
 
 
 def _options(args, default_replay_jobs: int = 1):
-    from .pipeline import AnalysisOptions
+    from zmp_analysis.analysis.pipeline import AnalysisOptions
 
     replay_jobs = args.replay_jobs if args.replay_jobs is not None else default_replay_jobs
     kwargs = {"solver": args.solver, "overshoot_threshold_m": args.overshoot_threshold_m, "replay_jobs": replay_jobs}
@@ -141,18 +141,18 @@ def _cmd_analyze(argv) -> int:
     p.add_argument(
         "--chunk-samples", type=_positive_int, default=None, metavar="N",
         help="analyse in chunks of N samples in bounded memory (default: automatically for a "
-             "log longer than zmp_analysis.longlog.LONG_LOG_SAMPLES rows)",
+             "log longer than zmp_analysis.analysis.longlog.LONG_LOG_SAMPLES rows)",
     )
     args = p.parse_args(argv)
 
-    from . import longlog
-    from ._files import raise_if_interrupted
-    from .batch import report_names
-    from .events import find_events
-    from .logs import read_log
-    from .pipeline import analyze, physical_limits
-    from .report import write_report
-    from .robot import load_robot
+    from zmp_analysis.analysis import longlog
+    from zmp_analysis.io.files import raise_if_interrupted
+    from zmp_analysis.reporting.batch import report_names
+    from zmp_analysis.analysis.events import find_events
+    from zmp_analysis.io.logfile import read_log
+    from zmp_analysis.analysis.pipeline import analyze, physical_limits
+    from zmp_analysis.reporting.report import write_report
+    from zmp_analysis.model.robot import load_robot
 
     options = _options(args, default_replay_jobs=max(1, min(os.cpu_count() or 1, MAX_DEFAULT_REPLAY_JOBS)))
     _check_out_dir(args.out)
@@ -231,7 +231,7 @@ def _cmd_batch(argv) -> int:
     )
     args = p.parse_args(argv)
 
-    from .batch import DEFAULT_SCHEDULER_TIMEOUT_S, run_batch
+    from zmp_analysis.reporting.batch import DEFAULT_SCHEDULER_TIMEOUT_S, run_batch
 
     _check_out_dir(args.out)
     result = run_batch(
@@ -253,7 +253,7 @@ def _cmd_batch(argv) -> int:
 
 
 def _cmd_simulate(argv) -> int:
-    from . import simulate
+    from zmp_analysis.controller import simulation as simulate
 
     p = _Parser(prog="zmp-analyze simulate", description="Simulate the closed loop and write a log.")
     p.add_argument("scenario", metavar="SCENARIO", help=f"one of: {', '.join(simulate.SCENARIOS)}")
@@ -304,7 +304,7 @@ def _cmd_simulate(argv) -> int:
 
 
 def _cmd_design(argv) -> int:
-    from . import control
+    from zmp_analysis.controller import design as control
 
     p = _Parser(prog="zmp-analyze design", description="Stability analysis of the roll-rate controller.")
     _add_robot_option(p)
@@ -321,8 +321,8 @@ def _cmd_model(argv) -> int:
     p.add_argument("--json", action="store_true", help="print JSON")
     args = p.parse_args(argv)
 
-    from .errors import ModelError
-    from .robot import load_robot
+    from zmp_analysis.errors import ModelError
+    from zmp_analysis.model.robot import load_robot
 
     robot = load_robot(args.robot)
     if args.json:
@@ -350,14 +350,14 @@ def _cmd_paper(argv) -> int:
                    help="contact-force solver of the Fig. 18 analysis (default: newton-euler)")
     args = p.parse_args(argv)
 
-    from . import paper
+    from zmp_analysis.reporting import paper
 
     return paper.run_cli(args)
 
 
 def main(argv=None) -> int:
     """Entry point of ``zmp-analyze``; returns the exit code."""
-    from ._files import interruptible
+    from zmp_analysis.io.files import interruptible
 
     argv = list(sys.argv[1:] if argv is None else argv)
     handlers = {"batch": _cmd_batch, "simulate": _cmd_simulate, "design": _cmd_design, "model": _cmd_model,

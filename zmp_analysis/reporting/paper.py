@@ -17,22 +17,22 @@ Output (all in ``DIR``):
 - ``paper.json`` — the numbers of every section and every claim;
 - ``fig07_plant.png`` … ``fig18_zmp_y.png`` — the figures.
 
-Each file is written atomically (:func:`zmp_analysis._files.write_atomic`);
+Each file is written atomically (:func:`zmp_analysis.io.files.write_atomic`);
 ``paper.html`` comes last, so a page that is there has all its files beside it.
 
 What each section runs:
 
-- Figs. 7–10: :func:`zmp_analysis.control.design_report` for the printed
+- Figs. 7–10: :func:`zmp_analysis.controller.design.design_report` for the printed
   compensator (preset ``paper``) and the toolkit's default (preset
   ``default``), on the paper's plant J = 12.8 kg m², M = 41.5 kg, h = 0.5 m,
   g = 9.81 m/s² (whatever robot the simulations use).
-- Figs. 12–13: the ``friction`` scenario of :func:`zmp_analysis.simulate.simulate`
+- Figs. 12–13: the ``friction`` scenario of :func:`zmp_analysis.controller.simulation.simulate`
   with its defaults, once as it is and once with ``dither=True,
   friction_comp=True``; the parameters used are read back from the log header.
 - Figs. 14–15 and 18: the ``turning`` scenario with the options of the bundled
-  ``logs/turning_default.csv`` (:data:`zmp_analysis.simulate.BUNDLED_LOGS`),
-  analysed by :func:`zmp_analysis.pipeline.analyze` and
-  :func:`zmp_analysis.events.find_events`.
+  ``logs/turning_default.csv`` (:data:`zmp_analysis.controller.simulation.BUNDLED_LOGS`),
+  analysed by :func:`zmp_analysis.analysis.pipeline.analyze` and
+  :func:`zmp_analysis.analysis.events.find_events`.
 """
 
 from __future__ import annotations
@@ -48,8 +48,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._files import write_atomic
-from .events import jsonable as _jsonable
+from zmp_analysis.io.files import write_atomic
+from zmp_analysis.analysis.events import jsonable as _jsonable
 
 __all__ = [
     "PAPER_PLANT",
@@ -90,7 +90,7 @@ _PAPER = {
 
 
 def _paper_plant():
-    from .control import PlantParameters
+    from zmp_analysis.controller.design import PlantParameters
 
     return PlantParameters(
         roll_inertia_kgm2=_PAPER["roll_inertia_kgm2"], mass_kg=_PAPER["mass_kg"], com_height_m=_PAPER["com_height_m"]
@@ -344,7 +344,7 @@ _STABLE_PM_DEG = 30.0  # lag to instability ≥ 30°: the usual minimum phase ma
 
 
 def _design_sections() -> list[Section]:
-    from . import control
+    from zmp_analysis.controller import design as control
 
     plant = _paper_plant()
     printed = control.ControllerParameters.from_hz(_PAPER["kc_Nm_s_rad"], _PAPER["w1_hz"], _PAPER["w2_hz"])
@@ -681,8 +681,8 @@ def _range(rng) -> str:
 
 def _printed_controller_falls(printed) -> dict:
     """Simulate the turn with the printed compensator; the robot is expected to fall."""
-    from .errors import SimulationError
-    from .simulate import SimulationOptions, simulate_core
+    from zmp_analysis.errors import SimulationError
+    from zmp_analysis.controller.simulation import SimulationOptions, simulate_core
 
     opts = SimulationOptions(
         preset="paper", kc_Nm_s_rad=printed.kc_Nm_s_rad, w1_hz=printed.w1_hz, w2_hz=printed.w2_hz, rate_hz=100.0
@@ -776,7 +776,7 @@ def _friction_figure(log, title: str, tau_lp: np.ndarray, extrema: np.ndarray, s
 
 
 def _friction_sections(robot) -> list[Section]:
-    from .simulate import SimulationOptions, simulate
+    from zmp_analysis.controller.simulation import SimulationOptions, simulate
 
     # The scenario's own defaults; only the log rate is chosen here (modest, for speed).
     plain = simulate("friction", SimulationOptions(rate_hz=500.0), robot)
@@ -888,7 +888,7 @@ def _friction_sections(robot) -> list[Section]:
 
 
 def _turning_log(robot):
-    from .simulate import BUNDLED_LOGS, SimulationOptions, simulate
+    from zmp_analysis.controller.simulation import BUNDLED_LOGS, SimulationOptions, simulate
 
     scenario, options = BUNDLED_LOGS.get("turning_default.csv", ("turning", SimulationOptions()))
     return simulate(scenario, options, robot)
@@ -918,9 +918,9 @@ def _turn_window(events):
 
 
 def _turn_sections(robot, solver: str) -> list[Section]:
-    from .control import PlantParameters
-    from .events import find_events
-    from .pipeline import AnalysisOptions, analyze
+    from zmp_analysis.controller.design import PlantParameters
+    from zmp_analysis.analysis.events import find_events
+    from zmp_analysis.analysis.pipeline import AnalysisOptions, analyze
 
     log = _turning_log(robot)
     analysis = analyze(log, robot=robot, options=AnalysisOptions(solver=solver))
@@ -1158,9 +1158,9 @@ def build_paper(solver: str = "newton-euler", robot=None, command: str | None = 
     """
     import control as python_control
 
-    from . import __version__
-    from .pipeline import SOLVERS
-    from .robot import Robot, load_robot
+    from zmp_analysis import __version__
+    from zmp_analysis.analysis.pipeline import SOLVERS
+    from zmp_analysis.model.robot import Robot, load_robot
 
     if solver not in SOLVERS:
         raise ValueError(f"solver: unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}")

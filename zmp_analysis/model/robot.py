@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from zmp_analysis._files import write_atomic
+from zmp_analysis.io.files import write_atomic
 from zmp_analysis.errors import ModelError
 
 __all__ = [
@@ -650,7 +650,7 @@ def bundled_robot_path() -> Path:
     ModelError
         If neither exists.
     """
-    repo_toml = Path(__file__).resolve().parent.parent / "cad" / "pr1" / "robot.toml"
+    repo_toml = Path(__file__).resolve().parents[2] / "cad" / "pr1" / "robot.toml"
     if repo_toml.is_file():
         return repo_toml
     candidates = []

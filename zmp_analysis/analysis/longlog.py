@@ -1,7 +1,7 @@
 """Long logs in bounded memory: streamed reading, chunked kinematics and solve.
 
 An hour at 1 kHz is 3.6 million samples, 0.67 GB of CSV. The in-memory path
-(:func:`~zmp_analysis.pipeline.analyze`) holds the file's text and cells, then
+(:func:`~zmp_analysis.analysis.pipeline.analyze`) holds the file's text and cells, then
 the trajectory, the solver's temporaries and the timeseries of every sample at
 once: 7.6 GB at its peak for an hour (2.1 kB per sample). This module gives the
 same results, to round-off, from a working set of one chunk:
@@ -13,7 +13,7 @@ Reading
 -------
 :class:`LogStream` reads the file twice in blocks of whole lines
 (:data:`READ_BLOCK_BYTES`). The first pass validates everything with the
-helpers of :func:`~zmp_analysis.logs.read_log` (the same checks, the same
+helpers of :func:`~zmp_analysis.io.logfile.read_log` (the same checks, the same
 one-line messages with file line and data row; where a file has defects of
 several kinds in different blocks, the kind ``read_log`` reports first wins)
 and gathers what the resampling grid needs: the sample count, the first and
@@ -30,13 +30,13 @@ produces its message. Memory of the read: a block's bytes and frame, ~60 MB
 
 Kinematics in chunks
 --------------------
-The grid is the one :func:`~zmp_analysis.kinematics.from_samples` builds
+The grid is the one :func:`~zmp_analysis.dynamics.kinematics.from_samples` builds
 (median step stretched to end on the last stamp, or ``rate_hz``), generated
 for any index range with the same floating-point operations as ``np.linspace``.
 Resampling is linear interpolation, local, so a chunk's raw rows give the
 global values bit for bit. The zero-phase Butterworth filter and the cubic
 splines are global: a chunk keeps the samples ``[a, b)`` but is computed on
-``[a - overlap, b + overlap)``, with :func:`~zmp_analysis.kinematics.prescribe`
+``[a - overlap, b + overlap)``, with :func:`~zmp_analysis.dynamics.kinematics.prescribe`
 itself, so whatever it derives (strokes, drive rates, new fields) follows
 exactly. The overlap (:func:`overlap_samples`) is the length after which the
 filter's impulse response stays below :data:`EDGE_DECAY` (1e-17) of its peak,
@@ -62,7 +62,7 @@ Newton–Euler is pointwise in time: it solves the kept samples only. The
 exudyn replay is a time integration: a chunk replays from
 ``a - replay.MID_LOG_WARMUP_STEPS`` (inside the overlap, where the kinematics are
 already exact), through the replay's own start-up (its pre-roll on a cubic
-Taylor extension of the drive, see :mod:`zmp_analysis.replay`), and the
+Taylor extension of the drive, see :mod:`zmp_analysis.dynamics.replay`), and the
 warm-up rows are dropped. The first chunk starts at the log's start exactly as
 the unchunked replay does. A chunked replay is as close to Newton–Euler as
 the unchunked one: they differ by the replay's own noise at its Newton
@@ -78,11 +78,11 @@ Each chunk's timeseries (the same columns as ``analyze``, assembled by the
 same code) is appended to ``timeseries.csv`` as it is computed, inside a
 locked hidden temporary file that is moved into the report directory, which
 itself appears only when complete. Events and ``summary.json`` come from the
-full-resolution :data:`LIGHT_COLUMNS` (those :func:`~zmp_analysis.events.find_events`
-and :func:`~zmp_analysis.events.summary` read; 121 bytes per sample, 0.44 GB
+full-resolution :data:`LIGHT_COLUMNS` (those :func:`~zmp_analysis.analysis.events.find_events`
+and :func:`~zmp_analysis.analysis.events.summary` read; 121 bytes per sample, 0.44 GB
 for an hour), so they equal the in-memory path's. The figures get every column
 reduced to the minimum and maximum of each of ``MAX_PLOT_POINTS / 2`` buckets
-(the buckets :mod:`zmp_analysis.report` uses for a whole log), so every peak
+(the buckets :mod:`zmp_analysis.reporting.report` uses for a whole log), so every peak
 survives; ``report.py`` reduces that further as it does for any log.
 
 Memory of a chunked run (peak resident set, measured): ~0.3 GB fixed (imports
@@ -105,13 +105,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import cutoff
-from . import events as events_mod
-from . import kinematics, logs, pipeline, report
-from ._files import _new_temp, clean_stale
-from .errors import LogFormatError
-from .logs import LogData
-from .robot import Robot, load_robot
+from zmp_analysis.analysis import cutoff
+from zmp_analysis.analysis import events as events_mod
+from zmp_analysis.dynamics import kinematics
+from zmp_analysis.io import logfile as logs
+from zmp_analysis.analysis import pipeline
+from zmp_analysis.reporting import report
+from zmp_analysis.io.files import _new_temp, clean_stale
+from zmp_analysis.errors import LogFormatError
+from zmp_analysis.io.logfile import LogData
+from zmp_analysis.model.robot import Robot, load_robot
 
 __all__ = [
     "DEFAULT_CHUNK_SAMPLES",
@@ -230,11 +233,11 @@ def _byte_blocks(path: Path, block_bytes: int, label: str | None = None,
                  limit: int | None = None) -> Iterator[tuple[bytes, int]]:
     """Blocks of whole lines of a file and their byte offsets.
 
-    The file is opened as :func:`~zmp_analysis.logs.read_log` opens it (a
+    The file is opened as :func:`~zmp_analysis.io.logfile.read_log` opens it (a
     device or a pipe is refused) and every byte read is checked as it checks
-    them (NUL, UTF-8, lines of at most :data:`~zmp_analysis.logs.MAX_LINE_BYTES`),
+    them (NUL, UTF-8, lines of at most :data:`~zmp_analysis.io.logfile.MAX_LINE_BYTES`),
     so a file that is no log is refused at the block that shows it, the first
-    read being :data:`~zmp_analysis.logs.SNIFF_BYTES` at most, and the
+    read being :data:`~zmp_analysis.io.logfile.SNIFF_BYTES` at most, and the
     unfinished line carried between reads stays bounded. ``limit``: bytes
     read at most (the size of the file when it was validated).
     """
@@ -337,7 +340,7 @@ class LogStream:
     Parameters
     ----------
     path : path-like
-        The log file (format of :func:`~zmp_analysis.logs.read_log`).
+        The log file (format of :func:`~zmp_analysis.io.logfile.read_log`).
     aliases : mapping or path-like, optional
         Column aliases, as for ``read_log``.
     min_samples : int
@@ -861,7 +864,7 @@ def open_log(source, aliases=None, min_samples: int = 10, block_bytes: int = REA
     """A log to read block by block: a :class:`LogStream` for a path, an adapter for a LogData.
 
     A :class:`LogStream` (or adapter) is returned as is; ``limits`` apply to a
-    path only (as :func:`~zmp_analysis.pipeline.analyze` checks them).
+    path only (as :func:`~zmp_analysis.analysis.pipeline.analyze` checks them).
     """
     if isinstance(source, (LogStream, _FrameSource)):
         return source
@@ -874,7 +877,7 @@ def open_log(source, aliases=None, min_samples: int = 10, block_bytes: int = REA
 def count_rows(path, block_bytes: int = READ_BLOCK_BYTES) -> int:
     """Line breaks in a file: an upper bound of its data rows, counted at disk speed.
 
-    Counting stops at a block longer than :data:`~zmp_analysis.logs.MAX_LINE_BYTES`
+    Counting stops at a block longer than :data:`~zmp_analysis.io.logfile.MAX_LINE_BYTES`
     without an LF: no log has such a line, the readers refuse the file there,
     and a multi-GB binary file is not read to its end just to be counted.
     """
@@ -1083,11 +1086,11 @@ def iter_trajectories(source, robot: Robot, cutoff_hz: float | None = kinematics
 
 def _warmup_steps(options: pipeline.AnalysisOptions) -> int:
     """Steps a chunk replays before its first kept sample: exudyn's
-    :data:`~zmp_analysis.replay.MID_LOG_WARMUP_STEPS`; none for Newton–Euler,
+    :data:`~zmp_analysis.dynamics.replay.MID_LOG_WARMUP_STEPS`; none for Newton–Euler,
     which is pointwise in time (exudyn is imported only when it is the solver)."""
     if options.solver != "exudyn":
         return 0
-    from .replay import MID_LOG_WARMUP_STEPS
+    from zmp_analysis.dynamics.replay import MID_LOG_WARMUP_STEPS
 
     return MID_LOG_WARMUP_STEPS
 
@@ -1096,7 +1099,7 @@ def iter_timeseries(source, robot: Robot, options: pipeline.AnalysisOptions | No
                     chunk_samples: int = DEFAULT_CHUNK_SAMPLES,
                     progress: Callable[[float], object] | None = None,
                     timing: dict | None = None) -> Iterator[pd.DataFrame]:
-    """The timeseries of :func:`~zmp_analysis.pipeline.analyze`, chunk by chunk.
+    """The timeseries of :func:`~zmp_analysis.analysis.pipeline.analyze`, chunk by chunk.
 
     Parameters
     ----------
@@ -1159,7 +1162,7 @@ def iter_timeseries(source, robot: Robot, options: pipeline.AnalysisOptions | No
 class _MinMaxFrame:
     """Rows holding every column's minimum and maximum per plot bucket.
 
-    The buckets are those :func:`zmp_analysis.report._decimate` uses for the
+    The buckets are those :func:`zmp_analysis.reporting.report._decimate` uses for the
     whole log (``MAX_PLOT_POINTS // 2`` of equal size, plus the last sample).
     """
 
@@ -1213,7 +1216,7 @@ class _MinMaxFrame:
 def _csv_text(ts: pd.DataFrame, header: bool) -> str:
     """``ts.to_csv(index=False, header=header, float_format="%.9g", lineterminator="\\n")``, faster.
 
-    The format of ``timeseries.csv`` in :mod:`zmp_analysis.report`, character
+    The format of ``timeseries.csv`` in :mod:`zmp_analysis.reporting.report`, character
     for character: floats ``%.9g`` (NaN empty), booleans ``True``/``False``,
     integers as such; one ``%`` over the whole chunk instead of a call per cell.
     Other column types go through pandas.
@@ -1253,8 +1256,8 @@ class LongAnalysis:
     options : AnalysisOptions
     timeseries : DataFrame
         The :data:`LIGHT_COLUMNS` of every sample (those present), enough for
-        :func:`~zmp_analysis.events.find_events` and
-        :func:`~zmp_analysis.events.summary`.
+        :func:`~zmp_analysis.analysis.events.find_events` and
+        :func:`~zmp_analysis.analysis.events.summary`.
     plot_timeseries : DataFrame
         Every column at the rows holding a column's minimum or maximum of a
         plot bucket (for the figures).
@@ -1269,7 +1272,7 @@ class LongAnalysis:
         Wall time of the whole analysis (reading, kinematics, solve, output) [s].
     filter_check : FilterCheck or None
         The cutoff used and what it removed, from the whole log's spectrum
-        (:func:`zmp_analysis.cutoff.assess`).
+        (:func:`zmp_analysis.analysis.cutoff.assess`).
     """
 
     log: object
@@ -1324,7 +1327,7 @@ _SPECTRUM_COLUMNS = ("time_s", "roll_rad", "actuator_left_m", "actuator_right_m"
 
 @dataclass
 class _SpectrumLog:
-    """The columns :func:`zmp_analysis.cutoff.assess` reads, gathered from a source's blocks."""
+    """The columns :func:`zmp_analysis.analysis.cutoff.assess` reads, gathered from a source's blocks."""
 
     samples: pd.DataFrame
 
@@ -1334,7 +1337,7 @@ def filter_check(source, robot: Robot, options: pipeline.AnalysisOptions) -> cut
 
     Reads the source once more for the five columns the spectrum needs (40
     bytes per sample), so the automatic cutoff of a chunked analysis is the
-    one the whole log gives, as in :func:`~zmp_analysis.pipeline.analyze`.
+    one the whole log gives, as in :func:`~zmp_analysis.analysis.pipeline.analyze`.
     """
     parts: dict[str, list[np.ndarray]] = {}
     for block in source.blocks():
@@ -1387,7 +1390,7 @@ def analyze_long(
     progress : callable, optional
         Called with the fraction done (0..1).
     aliases, min_samples
-        As for :func:`~zmp_analysis.logs.read_log`.
+        As for :func:`~zmp_analysis.io.logfile.read_log`.
 
     Returns
     -------
@@ -1454,7 +1457,7 @@ def write_long_report(
     ``timeseries.csv`` is written while the chunks are solved, into a locked
     hidden temporary file in ``out_dir`` that is moved into the report
     directory; the directory appears only when every file is complete
-    (:func:`zmp_analysis.report.write_report`).
+    (:func:`zmp_analysis.reporting.report.write_report`).
 
     Parameters
     ----------

@@ -1,9 +1,9 @@
 """Reports for many logs: serial, on a process pool, or on a dask.distributed cluster.
 
 :func:`run_batch` expands paths, directories and glob patterns into log files,
-analyses each (:func:`~zmp_analysis.pipeline.analyze`,
-:func:`~zmp_analysis.events.find_events`,
-:func:`~zmp_analysis.report.write_report`) and writes, next to the report
+analyses each (:func:`~zmp_analysis.analysis.pipeline.analyze`,
+:func:`~zmp_analysis.analysis.events.find_events`,
+:func:`~zmp_analysis.reporting.report.write_report`) and writes, next to the report
 directories, an ``index.html`` and a ``summary.csv`` across all logs.
 
 A log that fails is listed with its one-line error and does not stop the
@@ -45,12 +45,12 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ._files import clean_stale, forking, init_worker, raise_if_interrupted, stop_processes, write_atomic
-from .errors import ZmpError, one_line
-from .events import FLAG_KINDS, find_events, summary
-from .pipeline import AnalysisOptions, analyze
-from .report import _CSS, _esc, _mm, _num, _safe_name, write_report
-from .robot import load_robot
+from zmp_analysis.io.files import clean_stale, forking, init_worker, raise_if_interrupted, stop_processes, write_atomic
+from zmp_analysis.errors import ZmpError, one_line
+from zmp_analysis.analysis.events import FLAG_KINDS, find_events, summary
+from zmp_analysis.analysis.pipeline import AnalysisOptions, analyze
+from zmp_analysis.reporting.report import _CSS, _esc, _mm, _num, _safe_name, write_report
+from zmp_analysis.model.robot import load_robot
 
 __all__ = ["SUMMARY_COLUMNS", "DEFAULT_SCHEDULER_TIMEOUT_S", "LogOutcome", "BatchResult", "expand_paths",
            "process_log", "report_names", "run_batch"]
@@ -110,7 +110,7 @@ class LogOutcome:
     report : str or None
         Path of ``report.html`` relative to the batch output directory.
     summary : dict or None
-        The log's ``summary.json`` content (see :func:`zmp_analysis.events.summary`).
+        The log's ``summary.json`` content (see :func:`zmp_analysis.analysis.events.summary`).
     """
 
     name: str
@@ -697,8 +697,8 @@ def run_batch(
     ValueError
         ``jobs < 1``.
     KeyboardInterrupt
-        Interrupted (:class:`zmp_analysis._files.Interrupted` for SIGTERM and
-        SIGHUP under :func:`zmp_analysis._files.interruptible`): the workers
+        Interrupted (:class:`zmp_analysis.io.files.Interrupted` for SIGTERM and
+        SIGHUP under :func:`zmp_analysis.io.files.interruptible`): the workers
         are stopped, unfinished reports' temporaries removed, and no index
         written.
     """

@@ -30,7 +30,7 @@ Flags (:class:`Flag`) are raised for
 * ``lift_off`` — an episode with a negative normal force at some wheel;
 * ``filtered_content`` — the roll content the low-pass filter removed would
   move the ZMP by more than ``filtered_threshold_m``
-  (:mod:`zmp_analysis.cutoff`); the message names the dominant removed
+  (:mod:`zmp_analysis.analysis.cutoff`); the message names the dominant removed
   frequency and the cutoff that would keep it;
 * ``roll_residual`` — an episode in which the roll the model takes from the
   logged ball-screw strokes and the logged roll angle differ by more than
@@ -562,7 +562,7 @@ def find_events(
     Parameters
     ----------
     analysis_or_timeseries : Analysis or DataFrame
-        An :class:`~zmp_analysis.pipeline.Analysis`, or a table with its
+        An :class:`~zmp_analysis.analysis.pipeline.Analysis`, or a table with its
         timeseries columns: ``time_s``, ``lateral_accel_m_s2``, ``zmp_y_m``,
         ``roll_rad``, ``margin_m``, ``lift_off`` (``fz_left_N``,
         ``fz_right_N``, ``fz_rear_N`` optional, for lift-off values).
@@ -866,7 +866,7 @@ def find_events(
 
 def _filtered_content_flag(analysis, check, threshold_m: float) -> Flag:
     """The ``filtered_content`` flag of an analysis whose filter removed too much."""
-    from .cutoff import localize
+    from zmp_analysis.analysis.cutoff import localize
 
     start, peak, end, _ = localize(check, threshold_m)
     keep = (f"a cutoff of at least {check.keep_cutoff_hz:g} Hz keeps it (--cutoff-hz {math.ceil(check.keep_cutoff_hz):d})"

@@ -1,6 +1,6 @@
 """Report of one analysed log: ``report.html``, PNG figures, ``timeseries.csv``, ``summary.json``.
 
-The report only formats what :mod:`zmp_analysis.events` and the analysis
+The report only formats what :mod:`zmp_analysis.analysis.events` and the analysis
 computed. ``report.html`` is one self-contained page: inline CSS, figures
 embedded as ``data:image/png;base64`` URIs, no script and no reference to the
 network, every piece of text from the log HTML-escaped.
@@ -32,9 +32,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._files import atomic_dir, write_synced
-from .events import Events, summary
-from .zmp import contact_points
+from zmp_analysis.io.files import atomic_dir, write_synced
+from zmp_analysis.analysis.events import Events, summary
+from zmp_analysis.dynamics.zmp import contact_points
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -308,7 +308,7 @@ def _fig_spectrum(check, threshold_m: float) -> bytes:
     axz.loglog(f, np.maximum(kept, 1e-300) * 1e3, color="tab:blue", lw=1.0, label="kept by the filter")
     axz.loglog(f, removed * 1e3, color="#b7950b", lw=1.4, label="removed, above the noise floor")
     if spec.tau_amplitude_Nm is not None and math.isfinite(check.weight_N):
-        # The floor carries the posture moment: y_zmp ≈ τ/(Mg) (shown, not flagged: see zmp_analysis.cutoff).
+        # The floor carries the posture moment: y_zmp ≈ τ/(Mg) (shown, not flagged: see zmp_analysis.analysis.cutoff).
         axz.loglog(f, np.maximum(spec.tau_amplitude_Nm[sl] / check.weight_N, 1e-300) * 1e3, color="tab:orange",
                    lw=0.8, ls="--", label="logged τ / Mg")
     axz.axhline(threshold_m * 1e3, color="#b7950b", ls="--", lw=0.8, label=f"flag threshold {threshold_m * 1e3:g} mm")
@@ -604,7 +604,7 @@ def write_report(
     analysis : Analysis
         The analysed log.
     events : Events
-        From :func:`~zmp_analysis.events.find_events` on ``analysis``.
+        From :func:`~zmp_analysis.analysis.events.find_events` on ``analysis``.
     out_dir : path
         Parent directory (created if missing).
     name : str, optional
@@ -628,7 +628,7 @@ def write_report(
     -----
     The files are written into a hidden temporary directory in ``out_dir``
     (``.<name>.tmp-<token>``) that replaces ``<name>`` in one atomic swap
-    only when complete (:func:`zmp_analysis._files.atomic_dir`). If anything
+    only when complete (:func:`zmp_analysis.io.files.atomic_dir`). If anything
     fails, the temporary directory is removed and the previous report is left
     untouched; the leftovers of a killed run are removed by the next write of
     the same report.

@@ -75,7 +75,7 @@ import numpy as np
 from scipy import signal
 from scipy.interpolate import make_interp_spline
 
-from . import _jets as jets
+from zmp_analysis.dynamics import jets
 
 __all__ = [
     "DEFAULT_CUTOFF_HZ",
@@ -234,7 +234,7 @@ def filter_decay_samples(dt_s: float, cutoff_hz: float) -> int:
         response stays below :data:`FILTER_DECAY` of its peak: how far a start-up
         transient or an edge reaches into a filtered signal. Used for the
         filter's end extension here and for the overlap of chunked kinematics
-        (:func:`zmp_analysis.longlog.overlap_samples`).
+        (:func:`zmp_analysis.analysis.longlog.overlap_samples`).
     """
     sos = _butter(dt_s, cutoff_hz)
     radius = float(np.max(np.abs(signal.sos2zpk(sos)[1])))

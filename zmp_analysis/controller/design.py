@@ -72,8 +72,8 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from ._files import write_atomic
-from .robot import GRAVITY_M_S2
+from zmp_analysis.io.files import write_atomic
+from zmp_analysis.model.robot import GRAVITY_M_S2
 
 __all__ = [
     "GRAVITY_M_S2",
@@ -131,7 +131,7 @@ class PlantParameters:
 
     @classmethod
     def from_robot(cls, robot) -> "PlantParameters":
-        """Plant of a :class:`zmp_analysis.robot.Robot`.
+        """Plant of a :class:`zmp_analysis.model.robot.Robot`.
 
         J is the composite roll inertia about the roll axis, M the total mass and
         h the composite COM height above the roll axis (``com_height_m −
@@ -986,7 +986,7 @@ def run_cli(args) -> int:
     """``zmp-analyze design`` from parsed arguments (``robot, preset, kc, w1_hz, w2_hz, out, json``)."""
     robot = None
     if getattr(args, "robot", None) is not None:
-        from .robot import load_robot
+        from zmp_analysis.model.robot import load_robot
 
         robot = load_robot(args.robot)
     text, code = run_design_cli(

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from zmp_analysis._files import write_atomic
+from zmp_analysis.io.files import write_atomic
 from zmp_analysis.errors import LogFormatError
 
 __all__ = [
@@ -919,7 +919,7 @@ def _memory_error(label: str, streamed: bool = False) -> LogFormatError:
         size = f" ({os.path.getsize(label) / 1e6:.0f} MB)"
     except OSError:
         size = ""
-    hint = ("" if streamed else "; a long log is read in bounded memory by zmp_analysis.longlog "
+    hint = ("" if streamed else "; a long log is read in bounded memory by zmp_analysis.analysis.longlog "
             "(zmp-analyze --chunk-samples N)")
     return _error(label, f"not enough memory to read the log{size}{hint}")
 

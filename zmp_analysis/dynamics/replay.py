@@ -6,7 +6,7 @@ reads the floor reaction forces as constraint forces (Lagrange multipliers).
 
 Model
 -----
-The paper's Fig. 17 robot: five rigid bodies (:data:`~zmp_analysis.robot.BODIES`),
+The paper's Fig. 17 robot: five rigid bodies (:data:`~zmp_analysis.model.robot.BODIES`),
 each with the composite mass properties of its parts (``robot.body_mass``) and an
 Euler-parameter node (a Tait–Bryan node has a singularity that a spinning wheel
 reaches within a fraction of a turn):
@@ -56,7 +56,7 @@ Drive and contacts
   contacts (for parallel discs of equal radius the contacts are the hubs
   shifted by the same vector), i.e. the robot-frame origin. The condition
   is that the upper body's material point there has no lateral velocity, the
-  ``v_lat = 0`` of :mod:`zmp_analysis.kinematics`; both wheels then slip
+  ``v_lat = 0`` of :mod:`zmp_analysis.dynamics.kinematics`; both wheels then slip
   sideways equally and oppositely. This joint carries the front axle's whole
   lateral floor force, applied to the upper body at the origin (where a
   lateral force has no roll or yaw arm about the origin, as at the contacts).
@@ -118,7 +118,7 @@ Start
 -----
 The nodes start with the positions and velocities of the prescribed motion
 (speed, yaw rate and lateral speed from the strokes and wheel rates through
-:func:`zmp_analysis.kinematics.drive_rates`' formulas, so that the rolling
+:func:`zmp_analysis.dynamics.kinematics.drive_rates`' formulas, so that the rolling
 constraints hold). exudyn's initial accelerations ignore the drives' explicit
 time dependence (stroke and spin accelerations), and generalized-alpha starts
 its algorithmic accelerations at the physical ones; both give a start-up
@@ -161,10 +161,10 @@ from exudyn.itemInterface import (
     SensorObject,
 )
 
-from . import _jets as jets
-from . import kinematics
-from .errors import ModelError, SolverError
-from .robot import BODIES, GRAVITY_M_S2
+from zmp_analysis.dynamics import jets
+from zmp_analysis.dynamics import kinematics
+from zmp_analysis.errors import ModelError, SolverError
+from zmp_analysis.model.robot import BODIES, GRAVITY_M_S2
 
 __all__ = [
     "RESULT_COLUMNS",
@@ -178,7 +178,7 @@ __all__ = [
 ]
 
 #: Steps a replay that starts inside a log (a part of :func:`replay_parallel`, a
-#: chunk of :mod:`zmp_analysis.longlog`) integrates through the logged motion
+#: chunk of :mod:`zmp_analysis.analysis.longlog`) integrates through the logged motion
 #: before its first kept sample, after the model's own pre-roll. The pre-roll
 #: leaves 0.5**40 of the start-up transient; what remains is the Newton-tolerance
 #: noise of any replay: starts 0, 100 and 1000 steps before a sample in the
@@ -770,7 +770,7 @@ def build_model(
     ----------
     robot : Robot
         Robot description: ``body_mass(body)`` for the bodies of
-        :data:`~zmp_analysis.robot.BODIES`; ``wheel_radius_m``, ``track_m``,
+        :data:`~zmp_analysis.model.robot.BODIES`; ``wheel_radius_m``, ``track_m``,
         ``rear_contact_x_m``, ``wheel_hub_m(side)``, ``leg_lower_m`` (the
         ball-screw axes); ``parts`` (with ``body`` and ``mesh``) for graphics.
     traj : Trajectory
@@ -778,7 +778,7 @@ def build_model(
         their rates and accelerations for the start), wheel spin rates (and
         their rates for the start) and the pose ``(x_m, y_m, yaw_rad)`` of the
         first sample. The start velocities follow the rolling constraints of
-        :func:`zmp_analysis.kinematics.drive_rates`, so the start is consistent.
+        :func:`zmp_analysis.dynamics.kinematics.drive_rates`, so the start is consistent.
     preroll_steps : int, optional
         Steps integrated before the first sample (default
         ``ReplaySettings().preroll_steps``). The drive is extended backwards
@@ -1091,7 +1091,7 @@ def replay(traj, robot, settings: ReplaySettings | None = None, progress=None) -
     Parameters
     ----------
     traj : Trajectory
-        Prescribed motion on a uniform grid (see :mod:`zmp_analysis.kinematics`).
+        Prescribed motion on a uniform grid (see :mod:`zmp_analysis.dynamics.kinematics`).
     robot : Robot
         Robot description.
     settings : ReplaySettings, optional
@@ -1181,7 +1181,7 @@ def replay_parallel(traj, robot, jobs: int, settings: ReplaySettings | None = No
     parts = [(max(0, int(a) - MID_LOG_WARMUP_STEPS), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
     from concurrent.futures import FIRST_EXCEPTION, wait
 
-    from ._files import forking, init_worker, raise_if_interrupted, stop_processes
+    from zmp_analysis.io.files import forking, init_worker, raise_if_interrupted, stop_processes
 
     ctx = mp.get_context("fork")
     shared = ctx.Array("d", jobs, lock=False)

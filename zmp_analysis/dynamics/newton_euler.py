@@ -22,7 +22,7 @@ front contacts, the lowest points of the wheels, are the body points
 ``(0, ±b/2, −s)``: in the robot frame ``(0, ±b/(2 cos θ), 0)`` with
 ``s = ±(b/2) tan θ``. The rear contact is the body point ``(x_rear, 0, 0)``.
 The frame's origin moves with the forward speed ``v``, the lateral speed
-``v_lat`` and the yaw rate ``ψ'`` of :mod:`zmp_analysis.kinematics`. There
+``v_lat`` and the yaw rate ``ψ'`` of :mod:`zmp_analysis.dynamics.kinematics`. There
 ``v_lat = 0``: the axle midpoint does not slip sideways, and as the body leans
 and the track on the floor widens to ``b/cos θ`` both wheels slip sideways
 equally and oppositely, so a log and its mirror image give mirror-image
@@ -59,8 +59,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from . import _jets as jets
-from .robot import GRAVITY_M_S2
+from zmp_analysis.dynamics import jets
+from zmp_analysis.model.robot import GRAVITY_M_S2
 
 __all__ = ["solve", "body_loads"]
 
@@ -132,7 +132,7 @@ def body_loads(traj, robot):
     a_O = (v' − ψ' v_lat, v_lat' + ψ' v, 0). A point at r with velocity v_rel
     and acceleration a_rel relative to that frame accelerates by
     ``a_O + Ω' × r + Ω × (Ω × r) + 2 Ω × v_rel + a_rel``; r, v_rel and a_rel of
-    every COM come from its position written as a :class:`~zmp_analysis._jets.Jet`
+    every COM come from its position written as a :class:`~zmp_analysis.dynamics.jets.Jet`
     of the roll angle and the strokes. The body and the legs turn with
     ``w = (θ', 0, ψ')``, inertial rate ``ẇ = (θ'', ψ' θ', ψ'')``; a wheel adds
     its spin φ' about ``e_y = R e_y``: ``w + φ' e_y``, rate

@@ -1,7 +1,7 @@
 """The low-pass cutoff of a log, chosen from its data, and what the filter removed.
 
 A kinematic replay differentiates the roll angle twice, so the log is
-low-pass filtered first (:mod:`zmp_analysis.kinematics`). The filter must not
+low-pass filtered first (:mod:`zmp_analysis.dynamics.kinematics`). The filter must not
 hide what it removes: a 10 Hz roll oscillation of 2 mrad moves the lateral ZMP
 by ±0.25 m, and a 5 Hz filter removes it completely. This module
 
@@ -47,8 +47,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from .kinematics import FILTER_ORDER, median_grid
-from .robot import GRAVITY_M_S2
+from zmp_analysis.dynamics.kinematics import FILTER_ORDER, median_grid
+from zmp_analysis.model.robot import GRAVITY_M_S2
 
 __all__ = [
     "AUTO",

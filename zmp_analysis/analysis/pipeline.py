@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import cutoff, events, kinematics, newton_euler, zmp
-from .logs import MAX_TIME_STEP_S, LogData, PhysicalLimits, read_log
-from .robot import Robot, load_robot
+from zmp_analysis.analysis import cutoff, events
+from zmp_analysis.dynamics import kinematics, newton_euler, zmp
+from zmp_analysis.io.logfile import MAX_TIME_STEP_S, LogData, PhysicalLimits, read_log
+from zmp_analysis.model.robot import Robot, load_robot
 
 __all__ = ["SOLVERS", "AnalysisOptions", "Analysis", "analyze", "physical_limits"]
 
@@ -39,7 +40,7 @@ class AnalysisOptions:
     cutoff_hz : float, "auto" or None
         Zero-phase low-pass cutoff applied to the log before differentiation
         [Hz]; ``"auto"`` (default) chooses it per log by Winter's residual
-        analysis of the roll (:func:`zmp_analysis.cutoff.assess`); ``None``:
+        analysis of the roll (:func:`zmp_analysis.analysis.cutoff.assess`); ``None``:
         no filter.
     rate_hz : float or None
         Uniform replay rate [Hz]; default the log's median rate.
@@ -53,7 +54,7 @@ class AnalysisOptions:
         ``filtered_content`` flag [m]. Default 0.005 m, half the steady band.
     replay_jobs : int
         Processes the exudyn replay of one log is split over
-        (:func:`~zmp_analysis.replay.replay_parallel`); 1 replays in this
+        (:func:`~zmp_analysis.dynamics.replay.replay_parallel`); 1 replays in this
         process. The parts agree with one replay to the integrator's own
         accuracy (~1e-9 m of ZMP away from a standstill, 5e-7 m at worst).
     """
@@ -122,7 +123,7 @@ class Analysis:
     filter_check : FilterCheck or None
         The cutoff used (``filter_check.cutoff_hz``), how it was chosen, the
         roll and τ spectra and what the filter removed
-        (:class:`zmp_analysis.cutoff.FilterCheck`).
+        (:class:`zmp_analysis.analysis.cutoff.FilterCheck`).
     """
 
     log: LogData
@@ -159,7 +160,7 @@ class Analysis:
 def _solve(traj, robot, solver: str, progress=None, replay_jobs: int = 1) -> pd.DataFrame:
     if solver == "newton-euler":
         return newton_euler.solve(traj, robot)
-    from . import replay  # exudyn is imported only when this path is used
+    from zmp_analysis.dynamics import replay  # exudyn is imported only when this path is used
 
     if replay_jobs > 1:
         return replay.replay_parallel(traj, robot, replay_jobs, progress=progress)
@@ -184,12 +185,12 @@ def physical_limits(options: AnalysisOptions) -> PhysicalLimits:
     """Bounds a log must respect to be analysed with ``options``.
 
     The roll and wheel-rate bounds and the shortest median step are those of
-    :class:`~zmp_analysis.logs.PhysicalLimits`; the longest gap between two
+    :class:`~zmp_analysis.io.logfile.PhysicalLimits`; the longest gap between two
     stamps is half the period of the low-pass cutoff, the most that linear
     interpolation across a gap can stand in for (without a filter, the
-    default :data:`~zmp_analysis.logs.MAX_TIME_STEP_S`). With ``"auto"`` the
+    default :data:`~zmp_analysis.io.logfile.MAX_TIME_STEP_S`). With ``"auto"`` the
     limit is that of the lowest cutoff the choice can make
-    (:data:`~zmp_analysis.cutoff.AUTO_MIN_HZ`); the choice itself then stays
+    (:data:`~zmp_analysis.analysis.cutoff.AUTO_MIN_HZ`); the choice itself then stays
     below ``0.5 / largest gap``.
     """
     if options.cutoff_hz is None:
@@ -248,7 +249,7 @@ def analyze(
 def _timeseries(forces: pd.DataFrame, traj, log: LogData, robot: Robot) -> pd.DataFrame:
     """The timeseries of :class:`Analysis` from the solver's forces on ``traj``.
 
-    Shared with :mod:`zmp_analysis.longlog`, which calls it per chunk (``log``
+    Shared with :mod:`zmp_analysis.analysis.longlog`, which calls it per chunk (``log``
     then holds the chunk's samples on the trajectory's grid).
     """
     # The rigid model determines the lateral floor force of the front axle

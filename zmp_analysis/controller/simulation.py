@@ -25,11 +25,11 @@ Controllers
 ``proposed``
     Roll-rate feedback ``τ = C(s)(θ̇_ref − θ̇)`` with the compensator of paper
     Eq. 8 (an unstable pole at +ω2), realised as a one-state system by
-    :func:`zmp_analysis.control.compensator_ss` and integrated together with the
+    :func:`zmp_analysis.controller.design.compensator_ss` and integrated together with the
     plant as one coupled system.
 ``conventional``
     PD on the roll angle ``τ = Kp (θ_ref − θ) + Kd (θ̇_ref − θ̇)``
-    (:class:`~zmp_analysis.control.ConventionalParameters`, default Kp = hMg +
+    (:class:`~zmp_analysis.controller.design.ConventionalParameters`, default Kp = hMg +
     J ωn², Kd = 2ζωnJ with ωn = 2π·2 Hz, ζ = 0.7; θ_ref = ∫θ̇_ref dt).
 
 Dither (paper Eq. 9), on the roll-rate reference::
@@ -110,14 +110,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .control import (
+from zmp_analysis.controller.design import (
     ConventionalParameters,
     PlantParameters,
     compensator_ss,
     resolve_controller,
     stability_verdict,
 )
-from .errors import SimulationError
+from zmp_analysis.errors import SimulationError
 
 __all__ = [
     "SCENARIOS",
@@ -862,7 +862,7 @@ def calibrate_coulomb_Nm(
 
 
 def _package_version() -> str:
-    from . import __version__
+    from zmp_analysis import __version__
 
     return str(__version__)
 
@@ -876,7 +876,7 @@ def simulate(scenario: str, options: SimulationOptions | None = None, robot=None
         One of :data:`SCENARIOS`.
     options : SimulationOptions, optional
     robot : Robot, optional
-        Robot description (default: the bundled one, :func:`zmp_analysis.robot.load_robot`);
+        Robot description (default: the bundled one, :func:`zmp_analysis.model.robot.load_robot`);
         gives J, M, h, the wheel radius and track and the actuator strokes.
 
     Returns
@@ -897,10 +897,10 @@ def simulate(scenario: str, options: SimulationOptions | None = None, robot=None
     SimulationError
         Unstable loop (the robot falls).
     """
-    from .logs import LogData
+    from zmp_analysis.io.logfile import LogData
 
     if robot is None:
-        from .robot import load_robot
+        from zmp_analysis.model.robot import load_robot
 
         robot = load_robot()
     plant = PlantParameters.from_robot(robot)
@@ -994,10 +994,10 @@ def regenerate_logs(out_dir, robot=None) -> list[Path]:
     -------
     list of Path
     """
-    from .logs import write_log
+    from zmp_analysis.io.logfile import write_log
 
     if robot is None:
-        from .robot import load_robot
+        from zmp_analysis.model.robot import load_robot
 
         robot = load_robot()
     out = Path(out_dir)
@@ -1017,8 +1017,8 @@ def run_cli(args) -> int:
     default). Prints one line; raises ValueError/SimulationError for the caller
     to map to exit codes.
     """
-    from .logs import write_log
-    from .robot import load_robot
+    from zmp_analysis.io.logfile import write_log
+    from zmp_analysis.model.robot import load_robot
 
     robot = load_robot(getattr(args, "robot", None))
     kwargs = {}

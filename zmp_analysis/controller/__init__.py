@@ -1,0 +1,1 @@
+"""The paper's roll-rate controller: design, closed-loop simulation and bundled scenarios."""

@@ -1,0 +1,1 @@
+"""Reading and writing files: log files and their units, atomic writes, interrupts."""

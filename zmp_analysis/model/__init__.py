@@ -1,0 +1,1 @@
+"""The robot: parts, mass properties and the robot description file."""
