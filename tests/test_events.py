@@ -14,8 +14,8 @@ from zmp_analysis.analysis.events import (
     Events,
     find_events,
     step_info,
-    summary,
 )
+from zmp_analysis.reporting.summary import build_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 DT = 1e-3
@@ -377,7 +377,7 @@ def test_summary_fields():
 
     a = AnalysisLike()
     ev = find_events(a)
-    s = summary(a, ev)
+    s = build_summary(a, ev)
     json.dumps(s, allow_nan=False)
     for key in ("log", "samples", "duration_s", "solver", "zmp_y_m", "min_margin_m", "steady_windows",
                 "transients", "flags", "metadata", "options"):

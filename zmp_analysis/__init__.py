@@ -24,8 +24,9 @@ from zmp_analysis.io.logfile import LogData, read_log, write_log
 from zmp_analysis.model.robot import MassProperties, Part, Robot, load_robot
 from zmp_analysis.dynamics.kinematics import Trajectory, prescribe
 from zmp_analysis.analysis.pipeline import Analysis, AnalysisOptions, analyze
-from zmp_analysis.analysis.events import Events, find_events, summary
+from zmp_analysis.analysis.events import Events, find_events
 from zmp_analysis.reporting.report import write_report
+from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.reporting.batch import BatchResult, run_batch
 
 __all__ = [
@@ -49,7 +50,7 @@ __all__ = [
     "analyze",
     "Events",
     "find_events",
-    "summary",
+    "build_summary",
     "write_report",
     "BatchResult",
     "run_batch",

@@ -111,6 +111,7 @@ from zmp_analysis.dynamics import kinematics
 from zmp_analysis.io import logfile as logs
 from zmp_analysis.analysis import pipeline
 from zmp_analysis.reporting import report
+from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.io.files import _new_temp, clean_stale
 from zmp_analysis.errors import LogFormatError
 from zmp_analysis.io.logfile import LogData
@@ -1487,7 +1488,7 @@ def write_long_report(
             fh.flush()
             os.fsync(fh.fileno())
             found = events_mod.find_events(analysis)
-            summ = events_mod.summary(analysis, found)
+            summ = build_summary(analysis, found)
             view = _ReportView(log=source, name=analysis.name, timeseries=analysis.plot_timeseries,
                                options=options, robot=robot, filter_check=analysis.filter_check)
             html = report.write_report(view, found, out_dir, name=stem, summ=summ, timeseries_file=tmp)

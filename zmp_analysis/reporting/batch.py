@@ -47,7 +47,8 @@ from pathlib import Path
 
 from zmp_analysis.io.files import clean_stale, forking, init_worker, raise_if_interrupted, stop_processes, write_atomic
 from zmp_analysis.errors import ZmpError, one_line
-from zmp_analysis.analysis.events import FLAG_KINDS, find_events, summary
+from zmp_analysis.analysis.events import FLAG_KINDS, find_events
+from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.analysis.pipeline import AnalysisOptions, analyze
 from zmp_analysis.reporting.report import _CSS, _esc, _mm, _num, _safe_name, write_report
 from zmp_analysis.model.robot import load_robot
@@ -110,7 +111,7 @@ class LogOutcome:
     report : str or None
         Path of ``report.html`` relative to the batch output directory.
     summary : dict or None
-        The log's ``summary.json`` content (see :func:`zmp_analysis.analysis.events.summary`).
+        The log's ``summary.json`` content (see :func:`zmp_analysis.reporting.summary.build_summary`).
     """
 
     name: str
@@ -370,7 +371,7 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
         robot = _robot(robot_path)
         analysis = analyze(path, robot=robot, options=options or AnalysisOptions())
         events = find_events(analysis)
-        summ = summary(analysis, events)
+        summ = build_summary(analysis, events)
         report = write_report(analysis, events, out_dir, name=name, summ=summ)
         return LogOutcome(
             name=name,

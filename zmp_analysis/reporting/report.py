@@ -33,7 +33,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from zmp_analysis.io.files import atomic_dir, write_synced
-from zmp_analysis.analysis.events import Events, summary
+from zmp_analysis.analysis.events import Events
+from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.dynamics.zmp import contact_points
 
 if TYPE_CHECKING:
@@ -610,7 +611,7 @@ def write_report(
     name : str, optional
         Report directory name; default :func:`report_name` (the log's stem).
     summ : dict, optional
-        ``summary(analysis, events)`` if the caller already has it.
+        ``build_summary(analysis, events)`` if the caller already has it.
     timeseries_file : path, optional
         A complete ``timeseries.csv`` already written in ``out_dir`` (a long
         log's, written chunk by chunk); it is moved into the report instead of
@@ -638,5 +639,5 @@ def write_report(
     stem = _safe_name(name) if name is not None else report_name(analysis)
     target = out_dir / stem
     with atomic_dir(target) as tmp:
-        _fill(tmp, analysis, events, summ if summ is not None else summary(analysis, events), timeseries_file)
+        _fill(tmp, analysis, events, summ if summ is not None else build_summary(analysis, events), timeseries_file)
     return target / "report.html"

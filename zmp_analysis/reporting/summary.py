@@ -1,0 +1,135 @@
+"""The content of ``summary.json``: one analysed log and its events as plain JSON data.
+
+:func:`build_summary` gathers the ranges of the ZMP, the margin and the
+forces, the actuator figures, the steady windows, transients and flags of
+:func:`~zmp_analysis.analysis.events.find_events`, the cutoff the filter used
+and the options of the analysis. It holds no wall-clock quantities, so the
+same log and options always give the same summary, byte for byte.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+
+import numpy as np
+import pandas as pd
+
+from zmp_analysis.analysis.events import Events, jsonable
+
+__all__ = ["build_summary"]
+
+#: Normal-force columns of the timeseries, one per wheel.
+_FZ_COLUMNS = ("fz_left_N", "fz_right_N", "fz_rear_N")
+
+
+def build_summary(analysis, events: Events) -> dict:
+    """The content of ``summary.json`` for one analysed log.
+
+    Parameters
+    ----------
+    analysis : Analysis
+        The analysed log (its ``timeseries``, ``log``, ``robot``, ``name``,
+        options and ``filter_check`` are read).
+    events : Events
+        From :func:`~zmp_analysis.analysis.events.find_events` on ``analysis``.
+
+    Returns
+    -------
+    dict
+        JSON-ready (NaN as ``None``): ``log``, ``path``, ``samples``,
+        ``duration_s``, ``solver``, ``robot``, ``zmp_y_m`` and ``zmp_x_m``
+        (``min``, ``max``), ``min_margin_m``, ``min_margin_time_s``,
+        ``fz_min_N`` (per wheel), ``lift_off_samples``,
+        ``steady_zmp_y_max_abs_m`` (largest over the steady windows),
+        ``max_overshoot_m`` (largest over the transients), ``actuators``
+        (ranges of the ball-screw forces and of τ_id, the largest roll
+        residual and common stroke, and the RMS difference of τ_id from the
+        logged τ: in N m and normalised by the RMS of the logged τ),
+        ``steady_windows``, ``transients``, ``flags``, ``flag_counts``,
+        ``event_parameters``, ``cutoff_hz``, ``cutoff_method``,
+        ``cutoff_reason``, ``filtered_content``, ``options`` and the log
+        ``metadata``.
+    """
+    ts = analysis.timeseries
+    t = ts["time_s"].to_numpy(dtype=float)
+    log = analysis.log
+    min_margin, min_margin_t = _min_margin(ts, t)
+    options = analysis.options_dict() if hasattr(analysis, "options_dict") else asdict(analysis.options)
+    path = getattr(log, "path", None)
+    ev = events.to_dict()
+    check = getattr(analysis, "filter_check", None)
+    check_dict = check.to_dict() if check is not None else {}
+    overshoots = [tr.overshoot_m for tr in events.transients if math.isfinite(tr.overshoot_m)]
+    steady_abs = [w.zmp_y_max_abs_m for w in events.steady_windows if math.isfinite(w.zmp_y_max_abs_m)]
+    out = {
+        "log": analysis.name,
+        "path": None if path is None else str(path),
+        "samples": int(len(ts)),
+        "duration_s": float(t[-1] - t[0]),
+        "solver": options.get("solver"),
+        "robot": getattr(analysis.robot, "name", None),
+        "zmp_y_m": _range(ts, "zmp_y_m"),
+        "zmp_x_m": _range(ts, "zmp_x_m"),
+        "min_margin_m": min_margin,
+        "min_margin_time_s": min_margin_t,
+        "fz_min_N": {c.removeprefix("fz_").removesuffix("_N"): _range(ts, c)["min"] for c in _FZ_COLUMNS if c in ts.columns},
+        "lift_off_samples": int(ts["lift_off"].astype(bool).sum()) if "lift_off" in ts.columns else 0,
+        "steady_zmp_y_max_abs_m": max(steady_abs) if steady_abs else None,
+        "max_overshoot_m": max(overshoots) if overshoots else None,
+        "actuators": _actuator_summary(ts),
+        "steady_windows": ev["steady_windows"],
+        "transients": ev["transients"],
+        "flags": ev["flags"],
+        "flag_counts": events.flag_counts(),
+        "event_parameters": ev["parameters"],
+        "cutoff_hz": check_dict.get("cutoff_hz"),
+        "cutoff_method": check_dict.get("method"),
+        "cutoff_reason": check_dict.get("reason"),
+        "filtered_content": check_dict or None,
+        "options": options,
+        "metadata": {str(k): str(v) for k, v in dict(getattr(log, "metadata", {}) or {}).items()},
+    }
+    return jsonable(out)
+
+
+def _range(ts: pd.DataFrame, col: str) -> dict:
+    """``{"min", "max"}`` of a column over its finite values (None for both if it has none or is absent)."""
+    x = ts[col].to_numpy(dtype=float) if col in ts.columns else np.array([])
+    if not np.isfinite(x).any():
+        return {"min": None, "max": None}
+    return {"min": float(np.nanmin(x)), "max": float(np.nanmax(x))}
+
+
+def _min_margin(ts: pd.DataFrame, t: np.ndarray) -> tuple[float, float]:
+    """Smallest support margin [m] and its time [s] (NaN, NaN if the margin is undefined throughout)."""
+    margin = ts["margin_m"].to_numpy(dtype=float)
+    if not np.isfinite(margin).any():
+        return math.nan, math.nan
+    q = int(np.nanargmin(margin))
+    return float(margin[q]), float(t[q])
+
+
+def _actuator_summary(ts: pd.DataFrame) -> dict:
+    """The ``actuators`` part of :func:`build_summary` (None where the timeseries lacks a column)."""
+
+    def max_abs(col):
+        return float(np.max(np.abs(ts[col].to_numpy(dtype=float)))) if col in ts.columns else None
+
+    out = {
+        "force_left_N": _range(ts, "actuator_force_left_N"),
+        "force_right_N": _range(ts, "actuator_force_right_N"),
+        "tau_id_Nm": _range(ts, "tau_id_Nm"),
+        "roll_residual_max_abs_rad": max_abs("roll_residual_rad"),
+        "common_stroke_max_abs_m": max_abs("actuator_common_m"),
+        "tau_id_rms_difference_Nm": None,
+        "tau_id_nrms_difference": None,
+    }
+    if "tau_id_Nm" in ts.columns and "tau_Nm" in ts.columns:
+        logged = ts["tau_Nm"].to_numpy(dtype=float)
+        diff = ts["tau_id_Nm"].to_numpy(dtype=float) - logged
+        rms_diff = float(np.sqrt(np.mean(diff**2)))
+        rms_logged = float(np.sqrt(np.mean(logged**2)))
+        out["tau_id_rms_difference_Nm"] = rms_diff
+        out["tau_id_nrms_difference"] = rms_diff / rms_logged if rms_logged > 0 else None
+    return out
