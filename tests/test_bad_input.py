@@ -750,7 +750,7 @@ def test_bidi_controls_in_metadata_do_not_reach_the_report_raw(tmp_path, capsys)
     # (and reorder what follows it) in report.html. Fails if any of the embedding,
     # override or isolate controls appears raw in the page, or if it is not shown as
     # its visible escape text instead.
-    from zmp_analysis.reporting.report import _esc
+    from zmp_analysis.reporting.html import esc as _esc
 
     value = "run 7 " + _BIDI + " done"
     log = LogData.from_frame(_log_frame(), {"operator": value})

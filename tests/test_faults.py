@@ -27,7 +27,7 @@ import pytest
 from PIL import Image
 
 from zmp_analysis.io import files as _files
-from zmp_analysis.reporting import batch, report
+from zmp_analysis.reporting import batch, figures, report
 from zmp_analysis.io.files import TEMP_PATTERN, clean_stale, write_atomic
 from zmp_analysis.reporting.batch import run_batch
 from zmp_analysis.cli.app import main
@@ -329,8 +329,8 @@ def _sweep_kills(prepare, action, check, exchange: bool, limit: int = 200) -> li
 
 def _cache_figures(mp, cache: dict) -> None:
     """Draw each figure of a report once per events object, then reuse it."""
-    for name in ("_fig_zmp", "_fig_forces", "_fig_roll", "_fig_support"):
-        real = getattr(report, name)
+    for name in ("fig_zmp", "fig_forces", "fig_roll", "fig_support"):
+        real = getattr(figures, name)
 
         def cached(*args, _name=name, _real=real):
             key = (_name, id(args[1]))
@@ -338,7 +338,7 @@ def _cache_figures(mp, cache: dict) -> None:
                 cache[key] = _real(*args)
             return cache[key]
 
-        mp.setattr(report, name, cached)
+        mp.setattr(figures, name, cached)
 
 
 @pytest.fixture(scope="module")

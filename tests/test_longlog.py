@@ -515,7 +515,7 @@ def test_csv_text_is_pandas_to_csv():
 
 def test_plot_frame_keeps_each_buckets_minimum_and_maximum():
     # The figures of a long log get min/max rows per bucket, the buckets
-    # report._decimate uses on the whole signal. Fails if a point report.py
+    # report.decimate uses on the whole signal. Fails if a point report.py
     # would draw for the whole log (its peaks) is missing, whatever the chunking.
     rng = np.random.default_rng(5)
     n = 30001
@@ -531,7 +531,7 @@ def test_plot_frame_keeps_each_buckets_minimum_and_maximum():
         start += size
     got = frame.frame()
     for name in ("a", "b"):
-        t, y = report._decimate(ts["time_s"].to_numpy(), ts[name].to_numpy())
+        t, y = report.decimate(ts["time_s"].to_numpy(), ts[name].to_numpy())
         kept = set(zip(got["time_s"], got[name].fillna(-1e300)))
         assert all((ti, -1e300 if np.isnan(yi) else yi) in kept for ti, yi in zip(t, y)), name
     assert got["a"].max() == 50.0

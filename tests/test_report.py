@@ -1,4 +1,4 @@
-"""HTML/PNG/CSV/JSON report of one log (zmp_analysis.reporting.report)."""
+"""HTML/PNG/CSV/JSON report of one log (zmp_analysis.reporting.report, .figures, .html)."""
 
 import base64
 import html
@@ -9,11 +9,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from zmp_analysis.reporting import report
+from zmp_analysis.reporting import figures, report
 from zmp_analysis.analysis.events import find_events
 from zmp_analysis.io.logfile import LogData
 from zmp_analysis.analysis.pipeline import analyze
-from zmp_analysis.reporting.report import REPORT_FILES, _decimate, write_report
+from zmp_analysis.reporting.report import REPORT_FILES, decimate, write_report
 from zmp_analysis.controller.simulation import SimulationOptions, simulate
 
 HOSTILE = {
@@ -120,7 +120,7 @@ def test_failed_write_keeps_previous_report(turning, tmp_path, monkeypatch):
         raise RuntimeError("disk full (simulated)")
 
     # Fail in the middle: after the ZMP and force figures, before the rest.
-    monkeypatch.setattr(report, "_fig_roll", broken)
+    monkeypatch.setattr(figures, "fig_roll", broken)
     with pytest.raises(RuntimeError, match="disk full"):
         write_report(analysis, events, tmp_path)
     assert [p.name for p in tmp_path.iterdir()] == ["turning"]
@@ -133,7 +133,7 @@ def test_failed_first_write_leaves_nothing(turning, tmp_path, monkeypatch):
         raise OSError("no space left on device (simulated)")
 
     # Fail at the very end: every other file is already in the temporary directory.
-    monkeypatch.setattr(report, "_html", broken)
+    monkeypatch.setattr(report, "render_report", broken)
     with pytest.raises(OSError):
         write_report(analysis, events, tmp_path / "out")
     assert list((tmp_path / "out").iterdir()) == []
@@ -151,9 +151,9 @@ def test_rewrite_replaces_report(turning, tmp_path):
 
 def test_report_name_is_safe():
     # Names come from file stems or metadata; they must stay one directory level.
-    assert report._safe_name("../../etc/x y") == "_.._etc_x_y"
-    assert report._safe_name("...") == "log"
-    assert report._safe_name("run-7_a.b") == "run-7_a.b"
+    assert report.safe_name("../../etc/x y") == "_.._etc_x_y"
+    assert report.safe_name("...") == "log"
+    assert report.safe_name("run-7_a.b") == "run-7_a.b"
 
 
 def test_swap_failure_restores_previous_report(turning, tmp_path, monkeypatch):
@@ -187,7 +187,7 @@ def test_decimate_keeps_extremes():
     y = np.sin(40 * t)
     y[12_345] = 5.0
     y[67_890] = -4.0
-    td, yd = _decimate(t, y, max_points=1000)
+    td, yd = decimate(t, y, max_points=1000)
     assert td.size <= 1001 and np.all(np.diff(td) > 0)
     assert yd.max() == 5.0 and yd.min() == -4.0
     assert td[0] == t[0] and td[-1] == t[-1]

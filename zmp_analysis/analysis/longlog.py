@@ -1163,7 +1163,7 @@ def iter_timeseries(source, robot: Robot, options: pipeline.AnalysisOptions | No
 class _MinMaxFrame:
     """Rows holding every column's minimum and maximum per plot bucket.
 
-    The buckets are those :func:`zmp_analysis.reporting.report._decimate` uses for the
+    The buckets are those :func:`zmp_analysis.reporting.report.decimate` uses for the
     whole log (``MAX_PLOT_POINTS // 2`` of equal size, plus the last sample).
     """
 
@@ -1477,7 +1477,7 @@ def write_long_report(
     source, robot, options = _resolve(log, robot, options, solver, aliases, min_samples, progress)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stem = report._safe_name(name) if name is not None else report._safe_name(source.name)
+    stem = report.safe_name(name) if name is not None else report.safe_name(source.name)
     csv_name = f"{stem}.timeseries.csv"
     clean_stale(out_dir, csv_name)
     tmp, fd = _new_temp(out_dir, csv_name, directory=False)

@@ -50,7 +50,8 @@ from zmp_analysis.errors import ZmpError, one_line
 from zmp_analysis.analysis.events import FLAG_KINDS, find_events
 from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.analysis.pipeline import AnalysisOptions, analyze
-from zmp_analysis.reporting.report import _CSS, _esc, _mm, _num, _safe_name, write_report
+from zmp_analysis.reporting.html import CSS, esc, mm, num
+from zmp_analysis.reporting.report import safe_name, write_report
 from zmp_analysis.model.robot import load_robot
 
 __all__ = ["SUMMARY_COLUMNS", "DEFAULT_SCHEDULER_TIMEOUT_S", "LogOutcome", "BatchResult", "expand_paths",
@@ -278,7 +279,7 @@ def _report_stem(stem: str) -> str:
     other characters replaced by ``_`` and 8 hex digits of the stem's SHA-1
     appended, so that stems differing only in those characters (``café``,
     ``cafè``) keep distinct names."""
-    safe = _safe_name(stem)
+    safe = safe_name(stem)
     if safe == stem:
         return safe
     digest = hashlib.sha1(stem.encode("utf-8", "surrogateescape")).hexdigest()[:8]
@@ -797,30 +798,30 @@ def _index_html(result: BatchResult, options: AnalysisOptions) -> str:
     for o in result.outcomes:
         r = o.row()
         if o.ok:
-            link = f'<a href="{_esc(o.report)}">{_esc(o.name)}</a>'
+            link = f'<a href="{esc(o.report)}">{esc(o.name)}</a>'
             flags = r["flags"] or 0
             flag_text = "none" if not flags else ", ".join(
                 f"{r['flags_' + k]} {k}" for k in FLAG_KINDS if r["flags_" + k]
             )
             cls = "flagged" if flags else ""
             rows.append(
-                f'<tr class="{cls}"><td>{link}</td><td>ok</td><td>{_esc(flag_text)}</td>'
-                f'<td class="num">{_mm(r["zmp_y_min_m"])} … {_mm(r["zmp_y_max_m"])}</td>'
-                f'<td class="num">{_num(r["steady_zmp_y_max_abs_m"], 1e3, "{:.1f}")}</td>'
-                f'<td class="num">{_num(r["max_overshoot_m"], 1e3, "{:.1f}")}</td>'
-                f'<td class="num">{_num(r["min_margin_m"], 1e3, "{:.1f}")}</td>'
-                f"<td>{_esc(o.path)}</td></tr>"
+                f'<tr class="{cls}"><td>{link}</td><td>ok</td><td>{esc(flag_text)}</td>'
+                f'<td class="num">{mm(r["zmp_y_min_m"])} … {mm(r["zmp_y_max_m"])}</td>'
+                f'<td class="num">{num(r["steady_zmp_y_max_abs_m"], 1e3, "{:.1f}")}</td>'
+                f'<td class="num">{num(r["max_overshoot_m"], 1e3, "{:.1f}")}</td>'
+                f'<td class="num">{num(r["min_margin_m"], 1e3, "{:.1f}")}</td>'
+                f"<td>{esc(o.path)}</td></tr>"
             )
         else:
             rows.append(
-                f'<tr class="failed"><td>{_esc(o.name)}</td><td>failed</td>'
-                f'<td colspan="5">{_esc(o.error)}</td><td>{_esc(o.path)}</td></tr>'
+                f'<tr class="failed"><td>{esc(o.name)}</td><td>failed</td>'
+                f'<td colspan="5">{esc(o.error)}</td><td>{esc(o.path)}</td></tr>'
             )
     status = (
         f'<div class="status {"bad" if result.n_failed else "ok"}">{result.n_total} log(s): {result.n_ok} ok, '
         f"{result.n_failed} failed, {result.n_flagged} with flags</div>"
     )
-    css = _CSS + "tr.failed td{background:#fde2e2}"
+    css = CSS + "tr.failed td{background:#fde2e2}"
     return "\n".join([
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -828,7 +829,7 @@ def _index_html(result: BatchResult, options: AnalysisOptions) -> str:
         "<title>ZMP reports</title>",
         f"<style>{css}</style></head><body>",
         "<h1>ZMP reports</h1>",
-        f'<p class="sub">solver {_esc(options.solver)} · overshoot flag above {options.overshoot_threshold_m * 1e3:g} mm · '
+        f'<p class="sub">solver {esc(options.solver)} · overshoot flag above {options.overshoot_threshold_m * 1e3:g} mm · '
         f'margin flag below {options.margin_threshold_m * 1e3:g} mm · <a href="summary.csv">summary.csv</a></p>',
         status,
         "<table>",
