@@ -32,7 +32,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from zmp_analysis.errors import LogFormatError
-from zmp_analysis.io.logfile import (
+from zmp_analysis.io import (
     REQUIRED_COLUMNS,
     UNIT_SUFFIXES,
     LogData,

@@ -15,9 +15,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from zmp_analysis.analysis import longlog
+from zmp_analysis.io import LogStream
 from zmp_analysis.errors import LogFormatError
-from zmp_analysis.io.logfile import (
+from zmp_analysis.io import (
     COLUMNS,
     MAX_LINE_BYTES,
     MAX_METADATA_CHARS,
@@ -487,7 +487,7 @@ def _both_readers(path, block_sizes=(7, 4096, MAX_LINE_BYTES + 3)):
 
     ref = outcome(lambda: read_log(path))
     for block_bytes in block_sizes:
-        got = outcome(lambda: list(longlog.LogStream(path, block_bytes=block_bytes).blocks()))
+        got = outcome(lambda: list(LogStream(path, block_bytes=block_bytes).blocks()))
         assert got == ref, block_bytes
     return ref
 

@@ -19,7 +19,7 @@ import pandas as pd
 
 from zmp_analysis.analysis import cutoff, events
 from zmp_analysis.dynamics import kinematics, newton_euler, zmp
-from zmp_analysis.io.logfile import MAX_TIME_STEP_S, LogData, PhysicalLimits, read_log
+from zmp_analysis.io import MAX_TIME_STEP_S, LogData, PhysicalLimits, read_log
 from zmp_analysis.model.robot import Robot, load_robot
 
 __all__ = ["SOLVERS", "AnalysisOptions", "Analysis", "analyze", "physical_limits"]

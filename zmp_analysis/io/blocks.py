@@ -1,0 +1,631 @@
+"""Reading a log file in blocks of whole lines, each validated as it is read.
+
+:class:`BlockReader` is the one reader of log files: it reads the bytes in blocks
+(:data:`SNIFF_BYTES` first, then :data:`READ_BLOCK_BYTES`), checks each for
+what cannot be in a log (a NUL byte, a byte that is not UTF-8, a line longer
+than :data:`MAX_LINE_BYTES`), parses the metadata and the header once, and yields
+the data rows of each block as SI samples, checked by the rules of
+:mod:`zmp_analysis.io.rules` (cells, and the time order across blocks too). A
+file with several problems is refused at the first one found in reading order;
+the sample count, the median time step and the physical limits are checked
+after the last block (a gap or a value beyond a bound is refused then: the
+first in the file). Memory: one block's text and cells, plus 8 bytes per sample
+of time stamps when ``limits`` are checked (the median step is the whole
+file's).
+
+:func:`~zmp_analysis.io.logfile.read_log` is the concatenation of the blocks of
+one pass. :class:`LogStream` validates a file in one pass and then reads it
+again block by block, for analyses in bounded memory.
+"""
+
+from __future__ import annotations
+
+import codecs
+import os
+import stat
+import tomllib
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from zmp_analysis.errors import LogFormatError
+from zmp_analysis.io.csvtext import (
+    check_ragged,
+    data_lines,
+    numeric_values,
+    parse_head,
+    split_cells,
+    split_lines,
+)
+from zmp_analysis.io.rules import (
+    RowLocator,
+    canonical_columns,
+    check_reader_arguments,
+    check_values,
+    column_order,
+    first_bound_error,
+    first_gap_error,
+    log_error,
+    median_step_error,
+    sample_count_error,
+    samples_frame,
+)
+from zmp_analysis.io.units import PhysicalLimits
+
+__all__ = [
+    "SNIFF_BYTES",
+    "MAX_LINE_BYTES",
+    "READ_BLOCK_BYTES",
+    "load_aliases",
+    "file_error",
+    "open_log_file",
+    "memory_error",
+    "ByteCheck",
+    "text_blocks",
+    "BlockReader",
+    "LogStream",
+]
+
+#: Bytes read first, before the rest of a file [B]. A NUL byte, a byte that is not
+#: UTF-8 or a line longer than :data:`MAX_LINE_BYTES` refuses a file
+#: as soon as the block holding it is read; this first block is small so that
+#: an image, an archive or a disk dump is refused after 64 kB, whatever its size.
+SNIFF_BYTES = 64 * 1024
+
+#: Longest line of a log [B], without its line break. A data row of the eight
+#: canonical columns written with repr() is at most ~200 bytes and a metadata line
+#: at most :data:`MAX_METADATA_CHARS` characters (4 bytes each in UTF-8, 16 kB),
+#: so 1 MiB is over 60 times the longest legitimate line. A file without a line
+#: break in 1 MiB is not a CSV log (a binary blob, one huge pasted value), and
+#: refusing it there keeps the memory of a read bounded by the file's lines,
+#: not by one line of unbounded length.
+MAX_LINE_BYTES = 2**20
+
+
+
+#: Bytes read per block after the first :data:`SNIFF_BYTES` [B]: a block's text
+#: and cells are the reader's working set (~60 MB at 4 MiB).
+READ_BLOCK_BYTES = 4 * 2**20
+
+
+def load_aliases(aliases, label: str) -> dict[str, str]:
+    """Alias map from a mapping or a TOML file with an ``[aliases]`` table (None: no aliases).
+
+    ``label`` is the log file the aliases are for (named in messages about a mapping).
+    """
+    if aliases is None:
+        return {}
+    if isinstance(aliases, (str, os.PathLike)):
+        source = str(aliases)
+        try:
+            with open(aliases, "rb") as fh:
+                document = tomllib.load(fh)
+        except FileNotFoundError:
+            raise log_error(source, "alias file not found") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise log_error(source, f"cannot read alias file: {exc}") from exc
+        except tomllib.TOMLDecodeError as exc:
+            raise log_error(source, f"malformed alias TOML: {exc}") from exc
+        table = document.get("aliases")
+        if not isinstance(table, dict):
+            raise log_error(source, "malformed alias TOML: needs a table [aliases] of "
+                         "name_in_file = \"canonical_name\"")
+    elif isinstance(aliases, Mapping):
+        source, table = f"{label} (aliases argument)", aliases
+    else:
+        raise TypeError(f"aliases must be a mapping or a TOML path, got {type(aliases).__name__}")
+    result = {}
+    for key, value in table.items():
+        if not isinstance(key, str) or not isinstance(value, str) or not value.strip():
+            raise log_error(source, f"alias {key!r} = {value!r}: both sides must be "
+                         "non-empty strings")
+        result[key.strip()] = value.strip()
+    return result
+
+
+
+def file_error(exc: OSError, label: str) -> LogFormatError:
+    """The one-line error for a log file that cannot be opened or read."""
+    if isinstance(exc, FileNotFoundError):
+        return log_error(label, "file not found")
+    if isinstance(exc, IsADirectoryError):
+        return log_error(label, "is a directory, not a log file")
+    return log_error(label, f"cannot read file: {exc.strerror or exc}")
+
+
+_FILE_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+               (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
+
+
+_O_NONBLOCK = getattr(os, "O_NONBLOCK", 0)  # POSIX; Windows has no FIFOs to open
+
+
+def _nonblocking(path, flags):
+    # Opening a FIFO without O_NONBLOCK waits for a writer, possibly for ever.
+    return os.open(path, flags | _O_NONBLOCK)
+
+
+def open_log_file(path, label: str):
+    """The log file opened for binary reading; one-line error unless it is a regular file.
+
+    A device or a pipe is refused before anything is read: ``/dev/zero`` has no
+    end, a pipe can be read only once (a long log is read twice) and a FIFO
+    without a writer would block.
+    """
+    try:
+        fh = open(path, "rb", opener=_nonblocking)
+    except (FileNotFoundError, IsADirectoryError) as exc:
+        raise file_error(exc, label) from None
+    except OSError as exc:
+        raise file_error(exc, label) from exc
+    try:
+        mode = os.fstat(fh.fileno()).st_mode
+        if not stat.S_ISREG(mode):
+            kind = next((name for test, name in _FILE_KINDS if test(mode)), "not a plain file")
+            raise log_error(label, f"not a regular file ({kind}), not a log file: save the log "
+                         "to a file first")
+        if _O_NONBLOCK:
+            os.set_blocking(fh.fileno(), True)
+    except BaseException:
+        fh.close()
+        raise
+    return fh
+
+
+class ByteCheck:
+    """Bytes of a file, fed in order, checked for what cannot be in a log.
+
+    Refuses the first of: a NUL byte, a byte that is not UTF-8, a line longer
+    than :data:`MAX_LINE_BYTES` (line breaks LF, CR). The first offending byte
+    of the file is reported whatever the blocks it is fed in, whatever the
+    block size. :meth:`feed` returns the block's text (UTF-8, a
+    leading BOM dropped; a character split between blocks comes with the next).
+    """
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.offset = 0  # bytes fed so far
+        self.lines = 0  # LF seen so far
+        self.nonblank = False  # any byte other than ASCII whitespace
+        self._line_start = 0  # offset of the current line's first byte
+        self._decoder = codecs.getincrementaldecoder("utf-8")()
+
+    def feed(self, data: bytes, final: bool = False) -> str:
+        off, n, line = self.offset, len(data), self.lines + 1
+        errors = []  # (offset in the file, error)
+        nul = data.find(b"\x00")
+        if nul >= 0:
+            errors.append((off + nul, _nul_error(data, self.label, off, line)))
+        pending = self._decoder.getstate()[0]
+        try:
+            text = self._decoder.decode(data, final)
+        except UnicodeDecodeError:
+            # The first undecodable byte of the pending bytes and this block (a
+            # character cut off at the end is one only when final).
+            both = pending + data
+            try:
+                str(both, "utf-8")
+            except UnicodeDecodeError as exc:
+                bad = exc.start
+            at = off - len(pending) + bad
+            errors.append((at, _bad_byte_error(self.label, both[bad], at,
+                                               line + data.count(b"\n", 0, max(0, at - off)))))
+            text = ""
+        long_at = self._long_line(data, off)
+        if long_at is not None:
+            errors.append((long_at, log_error(
+                self.label, f"no line break within {MAX_LINE_BYTES} bytes from byte offset "
+                f"{long_at - MAX_LINE_BYTES}: not a CSV log (a line of a log is at most "
+                f"{MAX_LINE_BYTES} bytes)", line=line + data.count(b"\n", 0, long_at - off))))
+        if errors:
+            raise min(errors, key=lambda e: e[0])[1]
+        if off == 0 and data.startswith(b"\xef\xbb\xbf"):
+            text = text[1:]
+        if not self.nonblank and data.strip():
+            self.nonblank = True
+        self.offset += n
+        self.lines += data.count(b"\n")
+        return text
+
+    def _long_line(self, data: bytes, off: int) -> int | None:
+        """File offset of the first byte beyond :data:`MAX_LINE_BYTES` of a line, or None.
+
+        Each step looks for the last line break within ``MAX_LINE_BYTES + 1``
+        bytes of a line start, so a block costs a few searches, not one per
+        line. The start of the unfinished last line is carried to the next block.
+        """
+        pos = self._line_start  # no line break in [pos, off)
+        end = off + len(data)
+        while pos + MAX_LINE_BYTES < end:
+            lo, hi = max(pos, off) - off, pos + MAX_LINE_BYTES + 1 - off
+            k = data.rfind(b"\n", lo, hi)
+            k = max(k, data.rfind(b"\r", max(lo, k + 1), hi))
+            if k < 0:
+                return pos + MAX_LINE_BYTES
+            pos = off + k + 1
+        lo = max(pos, off) - off
+        k = data.rfind(b"\n", lo)
+        k = max(k, data.rfind(b"\r", max(lo, k + 1)))
+        self._line_start = off + k + 1 if k >= 0 else pos
+        return None
+
+
+
+
+def _nul_error(data: bytes, label: str, offset: int = 0, line: int = 1) -> LogFormatError | None:
+    """The error for the first NUL byte of ``data`` (a binary file), or None.
+
+    ``offset`` and ``line`` are the byte offset and the 1-based line of ``data[0]``
+    in the file (lines counted by ``\\n``).
+    """
+    nul = data.find(b"\x00")
+    if nul < 0:
+        return None
+    return log_error(label, f"binary file (NUL byte at byte offset {offset + nul}), not a CSV log",
+                  line=line + data.count(b"\n", 0, nul))
+
+
+
+def _bad_byte_error(label: str, byte: int, offset: int, line: int) -> LogFormatError:
+    """The error for a byte that is not UTF-8 at file ``offset``, on ``line``."""
+    return log_error(label, f"binary or non-UTF-8 file: invalid byte 0x{byte:02x} "
+                  f"at byte offset {offset}", line=line)
+
+
+
+def memory_error(label: str, hint: str = "") -> LogFormatError:
+    """The one-line error for a log too large for the memory left (``hint``: what to do)."""
+    try:
+        size = f" ({os.path.getsize(label) / 1e6:.0f} MB)"
+    except OSError:
+        size = ""
+    return log_error(label, f"not enough memory to read the log{size}{hint}")
+
+
+def text_blocks(path, label: str, check: ByteCheck, block_bytes: int = READ_BLOCK_BYTES,
+                limit: int | None = None) -> Iterator[str]:
+    """The text of a log file in runs of whole lines (the last one may lack its line break).
+
+    The file is opened with :func:`open_log_file` (a device or a pipe is
+    refused) and every byte is fed to ``check`` as it is read, so a file that
+    is no log is refused at the block that shows it; the first read is
+    :data:`SNIFF_BYTES` at most, and the unfinished line carried between reads
+    stays below :data:`MAX_LINE_BYTES`. ``limit``: bytes read at most.
+    """
+    with open_log_file(path, label) as fh:
+        rest = ""
+        size = min(block_bytes, SNIFF_BYTES)
+        remaining = limit
+        while True:
+            want = size if remaining is None else min(size, remaining)
+            try:
+                data = fh.read(want) if want > 0 else b""
+            except OSError as exc:
+                raise file_error(exc, label) from exc
+            size = block_bytes
+            if remaining is not None:
+                remaining -= len(data)
+            text = check.feed(data, final=not data)
+            if not data:
+                rest += text
+                if rest:
+                    yield rest
+                return
+            buf = rest + text
+            cut = buf.rfind("\n")
+            if cut < 0:
+                # A bare CR ends a line too, unless it is the text's last character
+                # (an LF may follow in the next read).
+                cut = buf.rfind("\r", 0, len(buf) - 1)
+            if cut < 0:
+                rest = buf
+                continue
+            yield buf[: cut + 1]
+            rest = buf[cut + 1:]
+
+
+class BlockReader:
+    """One validated pass over a log file, block by block.
+
+    Iterating it reads the file once and yields the samples of each block that
+    holds data rows (SI units, canonical columns, ``time_s`` first, as
+    :class:`~zmp_analysis.io.logfile.LogData` holds them); the iteration raises
+    :class:`~zmp_analysis.errors.LogFormatError` at the first problem found (see
+    the module notes), the sample count and the limits after the last block.
+
+    Parameters
+    ----------
+    path : path-like
+        The log file.
+    aliases : dict of str to str
+        Column aliases, already loaded (:func:`load_aliases`).
+    min_samples : int
+        Fewest samples accepted [-].
+    limits : PhysicalLimits, optional
+        Also refuse values beyond these bounds.
+    block_bytes : int
+        Bytes read per block (whole lines; a longer line makes a longer block).
+    size_limit : int, optional
+        Bytes read at most (the size of the file when it was validated).
+    progress : callable, optional
+        Called with the bytes read so far after each block.
+
+    Attributes
+    ----------
+    label : str
+        The file name as messages give it.
+    metadata : dict of str to str
+        The ``# key: value`` lines (once the header has been read).
+    columns : tuple of str
+        Canonical SI column names, ``time_s`` first (once the header has been read).
+    n_samples : int
+        Data rows read so far (all of them after the pass).
+    bytes_read : int
+        Bytes of the file read so far.
+    """
+
+    def __init__(self, path, aliases: dict[str, str] | None = None, min_samples: int = 10,
+                 limits: PhysicalLimits | None = None, block_bytes: int = READ_BLOCK_BYTES,
+                 size_limit: int | None = None, progress: Callable[[int], object] | None = None) -> None:
+        check_reader_arguments(min_samples, limits)
+        self.path = path
+        self.label = os.fsdecode(path)
+        self._aliases = aliases or {}
+        self._min_samples = min_samples
+        self._limits = limits
+        self._block_bytes = int(block_bytes)
+        self._size_limit = size_limit
+        self._progress = progress
+        self.metadata: dict[str, str] = {}
+        self.columns: tuple[str, ...] = ()
+        self.n_samples = 0
+        self.bytes_read = 0
+
+    def __iter__(self) -> Iterator[pd.DataFrame]:
+        check = ByteCheck(self.label)
+        self._head: list[str] = []
+        self._plan = None
+        self._names: list[str] = []
+        self._header_line = 0
+        self._lines_before = 0
+        self._first_line = self._prev_line = 0
+        self._prev = None  # (values, cells) of the last row read
+        self._gap = self._bound = None  # the first limit errors, raised after the last block
+        self._times: list[np.ndarray] = []
+        self.n_samples = 0
+        for text in text_blocks(self.path, self.label, check, self._block_bytes, self._size_limit):
+            self.bytes_read = check.offset
+            if self._progress is not None:
+                self._progress(check.offset)
+            lines = split_lines(text)
+            first_line = self._lines_before + 1
+            self._lines_before += len(lines)
+            frame = self._block(lines, first_line)
+            if frame is not None:
+                yield frame
+        self.bytes_read = check.offset
+        self._finish(check.nonblank)
+
+    def _block(self, lines: list[str], first_line: int) -> pd.DataFrame | None:
+        """The samples of a block's lines (None if it has no data rows); raises at a problem."""
+        if self._plan is None:
+            self._head.extend(lines)
+            if not any(not x.startswith("#") and x.strip() for x in lines):
+                return None
+            self.metadata, header_index, self._names = parse_head(self._head, self.label)
+            self._header_line = header_index + 1
+            self._plan = canonical_columns(self._names, RowLocator(self.label, self._header_line),
+                                           self._aliases)
+            self.columns = tuple(column_order(self._plan))
+            lines, first_line = self._head[header_index + 1:], header_index + 2
+            self._head = []
+        row_lines, kept = data_lines(lines, 0, first_line)
+        if not kept:
+            return None
+        rows = RowLocator(self.label, self._header_line, row_lines, self.n_samples)
+        cells = split_cells(kept, rows, self._names)
+        check_ragged(cells, self._names, rows)
+        values, columns = numeric_values(cells, self._names, self._plan, rows)
+        self._check(values, columns, rows)
+        if not self.n_samples:
+            self._first_line = row_lines[0]
+        self.n_samples += len(kept)
+        self._prev_line = row_lines[-1]
+        self._prev = ({c: float(v[-1]) for c, v in values.items()},
+                      {s: cells_of[-1] for s, cells_of in columns.items()})
+        if self._limits is not None:
+            self._times.append(values["time_s"])
+        return samples_frame(self._plan, values)
+
+    def _check(self, values: dict[str, np.ndarray], cells: dict[str, tuple[str, ...]], rows: RowLocator) -> None:
+        """Finite values and time order (from the previous block's last row on); note the first limit errors."""
+        if self._prev is None:
+            ext_values, ext_cells, ext_rows = values, cells, rows
+        else:
+            # The previous block's last row in front: the step across the boundary
+            # is checked (and named) like any other.
+            prev_values, prev_cells = self._prev
+            ext_values = {c: np.concatenate(([prev_values[c]], v)) for c, v in values.items()}
+            ext_cells = {s: (prev_cells[s],) + col for s, col in cells.items()}
+            ext_rows = RowLocator(self.label, self._header_line, [self._prev_line] + rows.row_lines,
+                                  rows.first_row - 1)
+        check_values(self._plan, ext_values, ext_rows, 1, cells=ext_cells)
+        if self._limits is not None:
+            if self._gap is None:
+                self._gap = first_gap_error(self._plan, ext_values, ext_rows, self._limits, ext_cells)
+            if self._bound is None:
+                self._bound = first_bound_error(self._plan, values, rows, self._limits, cells)
+
+    def _finish(self, nonblank: bool) -> None:
+        """The checks of the whole file, after its last block."""
+        if not nonblank:
+            raise log_error(self.label, "empty file")
+        if self._plan is None:
+            parse_head(self._head, self.label)  # raises: a bad metadata line, or no header row
+        n = self.n_samples
+        if n == 0:
+            raise RowLocator(self.label, self._header_line).error("header only, no data rows", header=True)
+        if n < self._min_samples:
+            span = [self._first_line] if n == 1 else [self._first_line, self._prev_line]
+            raise sample_count_error(RowLocator(self.label, self._header_line, span), n, self._min_samples)
+        if self._limits is None:
+            return
+        if n > 1:
+            steps = np.diff(np.concatenate(self._times))
+            error = median_step_error(self._plan, float(np.median(steps)), RowLocator(self.label), self._limits)
+            if error is not None:
+                raise error
+        for error in (self._gap, self._bound):
+            if error is not None:
+                raise error
+
+
+class LogStream:
+    """A log file validated in one pass, then read block by block as often as needed.
+
+    Parameters
+    ----------
+    path : path-like
+        The log file (the format of :func:`~zmp_analysis.io.logfile.read_log`).
+    aliases : mapping or path-like, optional
+        Column aliases, as for ``read_log``.
+    min_samples : int
+        Fewest samples accepted [-].
+    limits : PhysicalLimits, optional
+        Also refuse values beyond these bounds, as ``read_log(..., limits=...)``.
+    block_bytes : int
+        Bytes read per block.
+    progress : callable, optional
+        Called with the fraction of the file validated (0..1).
+    keep_columns : iterable of str
+        Canonical columns gathered for every sample during the validation
+        (those present), in :attr:`kept`; ``time_s`` always is.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+    metadata : dict of str to str
+    columns : tuple of str
+        Canonical SI column names, ``time_s`` first.
+    n_samples : int
+        Data rows.
+    kept : DataFrame
+        The ``keep_columns`` of every sample (8 bytes per sample and column).
+
+    Raises
+    ------
+    LogFormatError
+        As ``read_log`` would for the file; or if the file changes while it
+        is validated.
+    """
+
+    def __init__(self, path, aliases=None, min_samples: int = 10, limits: PhysicalLimits | None = None,
+                 block_bytes: int = READ_BLOCK_BYTES, progress: Callable[[float], object] | None = None,
+                 keep_columns=()) -> None:
+        check_reader_arguments(min_samples, limits)
+        self.label = os.fsdecode(path)
+        self.path = Path(self.label)
+        self._aliases = load_aliases(aliases, self.label)
+        self._min_samples = min_samples
+        self._limits = limits
+        self._block_bytes = int(block_bytes)
+        try:
+            self._signature = self._stat()
+        except OSError as exc:
+            raise file_error(exc, self.label) from None
+        size = self._signature[0]
+        report = None if progress is None else (lambda done: progress(min(1.0, done / size) if size else 1.0))
+        reader = self._reader(report)
+        wanted = ("time_s", *keep_columns)
+        parts: dict[str, list[np.ndarray]] = {}
+        try:
+            for frame in reader:
+                for name in wanted:
+                    if name in frame.columns:
+                        parts.setdefault(name, []).append(frame[name].to_numpy(copy=True))
+        except MemoryError:
+            raise memory_error(self.label) from None
+        if self._changed():
+            raise log_error(self.label, "file changed while it was being read (still being written?); "
+                            "analyse it when it is complete")
+        self.metadata = reader.metadata
+        self.columns = reader.columns
+        self.n_samples = reader.n_samples
+        self.kept = pd.DataFrame({name: np.concatenate(p) for name, p in parts.items()}, copy=False)
+
+    def _reader(self, progress=None) -> BlockReader:
+        return BlockReader(self.path, self._aliases, self._min_samples, self._limits, self._block_bytes,
+                           size_limit=self._signature[0], progress=progress)
+
+    def _stat(self) -> tuple[int, int]:
+        st = os.stat(self.path)
+        return st.st_size, st.st_mtime_ns
+
+    def _changed(self) -> bool:
+        try:
+            return self._stat() != self._signature
+        except OSError:
+            return True
+
+    def _refuse_if_changed(self, rows: int | None = None) -> None:
+        if self._changed() or (rows is not None and rows != self.n_samples):
+            raise log_error(self.label, "file changed since it was validated (still being written?); "
+                            "analyse it when it is complete")
+
+    @property
+    def name(self) -> str:
+        """Path stem (as :attr:`LogData.name`)."""
+        return self.path.stem
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """Sample times, (n,) float64 ndarray [s]."""
+        return self.kept["time_s"].to_numpy()
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to the last sample [s]."""
+        t = self.time_s
+        return float(t[-1] - t[0])
+
+    def __len__(self) -> int:
+        return self.n_samples
+
+    def __repr__(self) -> str:
+        return (f"LogStream(name={self.name!r}, samples={self.n_samples}, "
+                f"duration_s={self.duration_s:.6g}, columns={list(self.columns)})")
+
+    def blocks(self) -> Iterator[pd.DataFrame]:
+        """The samples in SI units, block by block (canonical columns, ``time_s`` first).
+
+        The file's size and modification time are compared with those of the
+        validation before the first block and again before the block that
+        completes the validated row count is yielded (a reader may stop there,
+        not asking for the end), and the read stops at the validated size, so
+        rows appended in the meantime are refused, never analysed in part.
+
+        Raises
+        ------
+        LogFormatError
+            If the file changed since it was validated.
+        """
+        self._refuse_if_changed()
+        rows = 0
+        frames = iter(self._reader())
+        while True:
+            try:
+                frame = next(frames, None)
+            except MemoryError:
+                raise memory_error(self.label) from None
+            except LogFormatError as exc:
+                # Validated before: a problem now means the file was rewritten.
+                raise log_error(self.label, f"file changed since it was validated ({exc})") from None
+            if frame is None:
+                break
+            rows += len(frame)
+            if rows >= self.n_samples:
+                self._refuse_if_changed(rows=rows)
+            yield frame
+        self._refuse_if_changed(rows=rows)
