@@ -125,3 +125,32 @@ def test_console_script_runs_without_traceback(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "missing.csv" in proc.stderr
+
+
+def test_solver_failure_exits_4_not_2(tmp_path, capsys, monkeypatch):
+    # A solver failure on an accepted log is not bad input: exit 4 and one line naming
+    # the failure, and the next log is still analysed. The failure is injected at the
+    # pipeline's analyze (a real exudyn failure needs a log the solver cannot follow).
+    from zmp_analysis.analysis import pipeline
+    from zmp_analysis.errors import SolverError
+
+    def failing(*args, **kwargs):
+        raise SolverError("exudyn replay failed at t = 1.000 s: Newton did not converge")
+
+    monkeypatch.setattr(pipeline, "analyze", failing)
+    code, out, err = _run([LOGS / "push_default.csv", "--solver", "newton-euler", "--out", tmp_path], capsys)
+    assert code == 4
+    assert err.strip().splitlines() == ["zmp-analyze: exudyn replay failed at t = 1.000 s: Newton did not converge"]
+    assert out == "" and not (tmp_path / "push_default").exists()
+
+
+def test_help_states_the_exit_codes(capsys):
+    # --help of the run command and of simulate list every exit code, 4 included.
+    for args in (["--help"], ["simulate", "--help"]):
+        with pytest.raises(SystemExit) as exc:
+            main(args)
+        assert exc.value.code == 0
+        out = capsys.readouterr().out
+        assert "exit codes:" in out, args
+        codes = [line.split()[0] for line in out.split("exit codes:")[1].splitlines() if line.strip()]
+        assert codes == ["0", "1", "2", "4", "130,"], args

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from zmp_analysis.cli.app import main as cli_main
 from zmp_analysis.controller import design as zc
 
 PLANT = zc.PlantParameters()  # the paper's J = 12.8, M = 41.5, h = 0.5, g = 9.81
@@ -198,8 +199,17 @@ def test_invalid_parameters():
         zc.PlantParameters(roll_inertia_kgm2=-1.0)
 
 
-def test_run_design_cli_json(tmp_path):
-    text, code = zc.run_design_cli(as_json=True, preset_name="paper")
+def _design_cli(args, capsys):
+    capsys.readouterr()
+    code = cli_main(["design", *args])
+    return code, capsys.readouterr().out
+
+
+def test_design_command_json_and_exit_codes(capsys):
+    # The paper preset is unstable by the Routh-Hurwitz bound (module docstring): the
+    # analysis runs (exit 0) unless --fail-if-unstable asks for 1; the default preset is
+    # stable, so the same flag leaves 0. Both codes are checked, so a constant fails.
+    code, text = _design_cli(["--preset", "paper", "--json"], capsys)
     assert code == 0
     data = json.loads(text)
     for key in (
@@ -217,8 +227,25 @@ def test_run_design_cli_json(tmp_path):
     assert data["stable"] is False
     assert data["stable_gain_range"][1] is None  # unbounded above
     assert all(len(pole) == 2 for pole in data["closed_loop_poles"])
-    text, code = zc.run_design_cli(kc=-85.0, w1_hz=0.5, w2_hz=15.0)
+    code, _text = _design_cli(["--preset", "paper", "--fail-if-unstable"], capsys)
+    assert code == 1
+    code, text = _design_cli(["--kc", "-85", "--w1-hz", "0.5", "--w2-hz", "15", "--fail-if-unstable"], capsys)
     assert code == 0 and "verdict: stable" in text
+
+
+def test_design_command_plant_is_the_bundled_robot(capsys):
+    # Without --robot the plant is the bundled robot's J, M, h as load_robot computes
+    # them from the meshes (not the paper's literals); exact: the same floats pass through.
+    from zmp_analysis.model.robot import load_robot
+
+    robot = load_robot()
+    _code, text = _design_cli(["--json"], capsys)
+    plant = json.loads(text)["plant"]
+    assert plant["roll_inertia_kgm2"] == robot.roll_inertia_kgm2
+    assert plant["mass_kg"] == robot.total_mass_kg
+    assert plant["com_height_m"] == robot.com_height_m - robot.roll_axis_height_m
+    _code, text_with_file = _design_cli(["--json", "--robot", str(robot.path)], capsys)
+    assert json.loads(text_with_file)["plant"] == plant
 
 
 def test_plot_design(tmp_path):

@@ -63,7 +63,6 @@ Conventions of the analysis (also stated in the JSON):
 from __future__ import annotations
 
 import io
-import json
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -94,8 +93,6 @@ __all__ = [
     "stability_verdict",
     "format_design",
     "plot_design",
-    "run_design_cli",
-    "run_cli",
 ]
 
 
@@ -930,73 +927,3 @@ def plot_design(report: DesignReport, out_dir) -> list[Path]:
     ax.grid(True, which="both", alpha=0.4)
     paths.append(_save_figure(fig, out / "tau_over_taudis.png"))
     return paths
-
-
-# ---------------------------------------------------------------------------
-# CLI wiring
-
-
-def run_design_cli(
-    kc: float | None = None,
-    w1_hz: float | None = None,
-    w2_hz: float | None = None,
-    out_dir=None,
-    as_json: bool = False,
-    robot=None,
-    preset_name: str = "default",
-) -> tuple[str, int]:
-    """Body of ``zmp-analyze design``: the text to print and the exit code.
-
-    Parameters
-    ----------
-    kc : float, optional
-        Kc [N m s/rad]; None takes the preset's.
-    w1_hz, w2_hz : float, optional
-        ω1/2π and ω2/2π [Hz]; None takes the preset's.
-    out_dir : path-like, optional
-        Directory for the figures (none written if None).
-    as_json : bool
-        Return :meth:`DesignReport.to_dict` as JSON instead of text.
-    robot : Robot, optional
-        Robot whose J, M, h form the plant (default: the paper's values).
-    preset_name : str
-        ``"default"`` or ``"paper"``.
-
-    Returns
-    -------
-    (str, int)
-        The output and the exit code: 0 once the analysis ran, whatever its
-        verdict (the verdict is in the output). Invalid parameters raise ValueError.
-    """
-    params = resolve_controller(preset_name, kc, w1_hz, w2_hz)
-    plant = PlantParameters() if robot is None else PlantParameters.from_robot(robot)
-    report = design_report(params, plant)
-    figures = plot_design(report, out_dir) if out_dir is not None else []
-    if as_json:
-        data = report.to_dict()
-        data["figures"] = [str(p) for p in figures]
-        return json.dumps(data, indent=2, allow_nan=False), 0
-    text = format_design(report)
-    if figures:
-        text += "\nfigures: " + ", ".join(str(p) for p in figures)
-    return text, 0
-
-
-def run_cli(args) -> int:
-    """``zmp-analyze design`` from parsed arguments (``robot, preset, kc, w1_hz, w2_hz, out, json``)."""
-    robot = None
-    if getattr(args, "robot", None) is not None:
-        from zmp_analysis.model.robot import load_robot
-
-        robot = load_robot(args.robot)
-    text, code = run_design_cli(
-        kc=args.kc,
-        w1_hz=args.w1_hz,
-        w2_hz=args.w2_hz,
-        out_dir=args.out,
-        as_json=args.json,
-        robot=robot,
-        preset_name=getattr(args, "preset", "default") or "default",
-    )
-    print(text)
-    return code

@@ -135,7 +135,6 @@ __all__ = [
     "simulate",
     "BUNDLED_LOGS",
     "regenerate_logs",
-    "run_cli",
 ]
 
 SCENARIOS = ("turning", "friction", "push")
@@ -1006,50 +1005,3 @@ def regenerate_logs(out_dir, robot=None) -> list[Path]:
     for name, (scenario, options) in BUNDLED_LOGS.items():
         paths.append(write_log(simulate(scenario, options, robot), out / name))
     return paths
-
-
-def run_cli(args) -> int:
-    """``zmp-analyze simulate`` from parsed arguments.
-
-    Uses ``scenario, out, robot, controller, preset, kc, w1_hz, w2_hz, coulomb,
-    dither, dither_amplitude, dither_hz, friction_comp, friction_comp_nm,
-    friction_comp_band, initial_roll, duration, rate, noise, seed`` (None =
-    default). Prints one line; raises ValueError/SimulationError for the caller
-    to map to exit codes.
-    """
-    from zmp_analysis.io.logfile import write_log
-    from zmp_analysis.model.robot import load_robot
-
-    robot = load_robot(getattr(args, "robot", None))
-    kwargs = {}
-    for attr, name in (
-        ("controller", "controller"),
-        ("preset", "preset"),
-        ("kc", "kc_Nm_s_rad"),
-        ("w1_hz", "w1_hz"),
-        ("w2_hz", "w2_hz"),
-        ("coulomb", "coulomb_Nm"),
-        ("dither", "dither"),
-        ("dither_amplitude", "dither_amplitude_rad_s"),
-        ("dither_hz", "dither_frequency_hz"),
-        ("friction_comp", "friction_comp"),
-        ("friction_comp_nm", "friction_comp_Nm"),
-        ("friction_comp_band", "friction_comp_band_rad_s"),
-        ("initial_roll", "initial_roll_rad"),
-        ("duration", "duration_s"),
-        ("rate", "rate_hz"),
-        ("seed", "seed"),
-    ):
-        value = getattr(args, attr, None)
-        if value is not None:
-            kwargs[name] = value
-    noise = getattr(args, "noise", None)
-    if noise is not None:
-        kwargs["noise"] = float(noise)
-    log = simulate(args.scenario, SimulationOptions(**kwargs), robot)
-    path = write_log(log, args.out)
-    print(
-        f"wrote {path}: {len(log)} samples, {log.duration_s:.6g} s, scenario {args.scenario}, "
-        f"controller {log.metadata.get('controller')}"
-    )
-    return 0

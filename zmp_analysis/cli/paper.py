@@ -1,0 +1,33 @@
+"""``zmp-analyze paper``: the paper's figures on one page with claim tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from zmp_analysis.cli.common import EXIT_CODES_HELP, Parser, add_robot_option
+
+__all__ = ["build_parser", "run"]
+
+
+def build_parser() -> Parser:
+    """The parser of ``zmp-analyze paper``."""
+    p = Parser(
+        prog="zmp-analyze paper",
+        description="Reproduce the paper's Figs. 7-10, 12-15 and 18 on one page with claim tables.",
+        epilog=EXIT_CODES_HELP,
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help="directory for paper.html, paper.json and the figures")
+    add_robot_option(p)
+    p.add_argument("--solver", default="newton-euler", choices=("newton-euler", "exudyn"),
+                   help="contact-force solver of the Fig. 18 analysis (default: newton-euler)")
+    return p
+
+
+def run(argv) -> int:
+    """Run ``zmp-analyze paper`` on ``argv``; returns the exit code."""
+    args = build_parser().parse_args(argv)
+
+    from zmp_analysis.reporting import paper
+
+    return paper.run_cli(args)

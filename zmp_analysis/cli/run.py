@@ -1,0 +1,133 @@
+"""``zmp-analyze LOG ...``: replay logs and write one report each."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from zmp_analysis.cli.common import (
+    EXIT_CODES_HELP,
+    EXIT_FAILED,
+    EXIT_OK,
+    MAX_DEFAULT_REPLAY_JOBS,
+    Parser,
+    add_analysis_options,
+    analysis_options,
+    check_out_dir,
+    exit_code_for,
+    positive_int,
+    progress_bar,
+)
+from zmp_analysis.errors import ZmpError, one_line
+
+__all__ = ["COMMANDS", "build_parser", "run"]
+
+COMMANDS = ("batch", "simulate", "design", "model", "paper")
+"""The subcommands; any other first argument is a log of the run command."""
+
+
+def build_parser() -> Parser:
+    """The run command's parser (its ``--help`` is ``zmp-analyze --help``)."""
+    p = Parser(
+        prog="zmp-analyze",
+        description="Replay logs and write ZMP reports.",
+        epilog=f"other commands: zmp-analyze {{{','.join(COMMANDS)}}} --help\n{EXIT_CODES_HELP}",
+    )
+    p.add_argument("logs", nargs="+", metavar="LOG", help="log CSV file(s)")
+    add_analysis_options(p)
+    p.add_argument(
+        "--chunk-samples", type=positive_int, default=None, metavar="N",
+        help="analyse in chunks of N samples in bounded memory (default: automatically for a "
+             "log longer than zmp_analysis.analysis.longlog.LONG_LOG_SAMPLES rows)",
+    )
+    return p
+
+
+def _progress(bar):
+    """A ``progress(fraction)`` callback advancing ``bar`` in whole percent (a no-op if None)."""
+    last = [0]
+
+    def progress(fraction):
+        if bar is not None:
+            step = int(fraction * 100)
+            if step > last[0]:
+                bar.update(step - last[0])
+                last[0] = step
+
+    return progress
+
+
+def _print_result(analysis, events, report_dir) -> None:
+    """The lines printed for one analysed log."""
+    from zmp_analysis.analysis import longlog
+
+    ts = analysis.timeseries
+    print(
+        f"{analysis.name}: {len(ts)} samples, zmp_y {ts['zmp_y_m'].min():+.4f}..{ts['zmp_y_m'].max():+.4f} m, "
+        f"min margin {ts['margin_m'].min():.4f} m, {len(events.flags)} flag(s) -> {report_dir}"
+    )
+    check = getattr(analysis, "filter_check", None)
+    if check is not None:
+        print(f"  low-pass cutoff: {'none' if check.cutoff_hz is None else f'{check.cutoff_hz:g} Hz'} "
+              f"({check.method})")
+    if isinstance(analysis, longlog.LongAnalysis):
+        print(f"  analysed in {analysis.chunks} chunk(s) of {analysis.chunk_samples} samples")
+    for flag in events.flags:
+        print(f"  {flag.kind} at {flag.time_s:.3f} s: {flag.message}")
+
+
+def run(argv) -> int:
+    """Run the command on ``argv`` (the arguments after ``zmp-analyze``); returns the exit code.
+
+    A log that fails sets the exit code (2 bad input, 4 solver failure) and the
+    next log is analysed; with ``--fail-on-flag`` a raised flag gives 1 unless a
+    log failed.
+    """
+    args = build_parser().parse_args(argv)
+
+    from zmp_analysis.analysis import longlog
+    from zmp_analysis.io.files import raise_if_interrupted
+    from zmp_analysis.reporting.batch import report_names
+    from zmp_analysis.analysis.events import find_events
+    from zmp_analysis.io.logfile import read_log
+    from zmp_analysis.analysis.pipeline import analyze, physical_limits
+    from zmp_analysis.reporting.report import write_report
+    from zmp_analysis.model.robot import load_robot
+
+    options = analysis_options(args, default_replay_jobs=max(1, min(os.cpu_count() or 1, MAX_DEFAULT_REPLAY_JOBS)))
+    check_out_dir(args.out)
+    robot = load_robot(args.robot)
+    # Two logs with one stem (a/run.csv, b/run.csv) get two reports, as in a batch.
+    names = report_names(args.logs)
+    # A log no motion of the robot can produce (roll beyond 90°, wheel rates past
+    # the drive's limit, a time column in the wrong unit, a gap too long to
+    # interpolate across for the cutoff in use) is bad input, not a result.
+    limits = physical_limits(options)
+    status = EXIT_OK
+    for path, name in zip(args.logs, names):
+        raise_if_interrupted()
+        bar = progress_bar(Path(path).name)
+        progress = _progress(bar)
+        try:
+            if args.chunk_samples is not None or longlog.is_long_log(path):
+                analysis, events, report_dir = longlog.write_long_report(
+                    path, args.out, robot=robot, options=options, chunk_samples=args.chunk_samples,
+                    progress=progress, name=name,
+                )
+            else:
+                log = read_log(path, limits=limits)
+                analysis = analyze(log, robot=robot, options=options, progress=progress)
+                events = find_events(analysis)
+                report_dir = write_report(analysis, events, args.out, name=name)
+        except (ZmpError, ValueError, OSError) as exc:
+            print(f"zmp-analyze: {one_line(exc)}", file=sys.stderr)
+            status = exit_code_for(exc)
+            continue
+        finally:
+            if bar is not None:
+                bar.close()
+        _print_result(analysis, events, report_dir)
+        if args.fail_on_flag and events.flags and status == EXIT_OK:
+            status = EXIT_FAILED
+    return status
