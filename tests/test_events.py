@@ -1,4 +1,4 @@
-"""Steady windows, transients, step metrics and flags (zmp_analysis.analysis.events)."""
+"""Steady windows, transients, step metrics and flags (zmp_analysis.analysis.events, .windows, .steps)."""
 
 import json
 import math
@@ -8,17 +8,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from zmp_analysis.analysis.events import (
-    DEFAULT_SETTLE_S,
-    DEFAULT_SMOOTH_S,
-    Events,
-    find_events,
-    step_info,
-)
+from zmp_analysis.analysis.events import EventOptions, Events, find_events
+from zmp_analysis.analysis.steps import step_info
 from zmp_analysis.reporting.summary import build_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 DT = 1e-3
+#: The defaults find_events uses for a bare timeseries.
+DEFAULTS = EventOptions()
 
 
 def _turn_timeseries():
@@ -102,9 +99,9 @@ def test_synthetic_turn_windows_and_transients():
     ev = find_events(ts)
     assert [tr.kind for tr in ev.transients] == ["turn-in", "turn-out"]
     assert len(ev.steady_windows) == 3
-    # The moving average (DEFAULT_SMOOTH_S) of d(vω)/dt blurs each demand edge
+    # The moving average (smooth_s) of d(vω)/dt blurs each demand edge
     # by half its length; edges are therefore known to smooth/2 + one sample.
-    edge_tol = DEFAULT_SMOOTH_S / 2 + 2 * DT
+    edge_tol = DEFAULTS.smooth_s / 2 + 2 * DT
     tin, tout = ev.transients
     assert tin.start_s == pytest.approx(4.0, abs=edge_tol)
     assert tin.demand_end_s == pytest.approx(4.5, abs=edge_tol)
@@ -113,7 +110,7 @@ def test_synthetic_turn_windows_and_transients():
     # The transient window extends by the settle allowance; the next steady
     # window starts right after it (times to one sample).
     w0, w1, w2 = ev.steady_windows
-    assert w1.start_s == pytest.approx(tin.demand_end_s + DEFAULT_SETTLE_S, abs=DT / 10)
+    assert w1.start_s == pytest.approx(tin.demand_end_s + DEFAULTS.settle_s, abs=DT / 10)
     assert tin.end_s == pytest.approx(w1.start_s - DT, abs=DT / 10)
     assert w0.start_s == 0.0 and w2.end_s == 12.0
     assert w1.demand_start_s == pytest.approx(tin.demand_end_s, abs=DT)
@@ -242,7 +239,7 @@ def test_short_pause_in_demand_is_part_of_the_transient():
     ts["lateral_accel_m_s2"] = np.interp(t, [0, 4, 4.25, 4.55, 4.8, 8, 8.5, 12], [0, 0, .25, .25, .5, .5, 0, 0])
     ev = find_events(ts)
     assert [tr.kind for tr in ev.transients] == ["turn-in", "turn-out"]
-    assert ev.transients[0].demand_end_s == pytest.approx(4.8, abs=DEFAULT_SMOOTH_S / 2 + 2 * DT)
+    assert ev.transients[0].demand_end_s == pytest.approx(4.8, abs=DEFAULTS.smooth_s / 2 + 2 * DT)
 
 
 def test_demand_blip_within_level_tolerance_is_no_transient():
@@ -345,6 +342,66 @@ def test_bad_parameters_raise():
         find_events(_turn_timeseries().drop(columns="zmp_y_m"))
     with pytest.raises(TypeError):
         find_events(42)
+    with pytest.raises(ValueError, match="settle_s"):
+        EventOptions(settle_s=math.nan)
+
+
+# --- options -----------------------------------------------------------------
+
+
+def test_options_object_and_keywords_are_the_same_thresholds():
+    # The hand-built turn overshoots its band by 28 mm (turn-in) and 23 mm
+    # (turn-out): a 25 mm threshold flags only the turn-in, however it is given.
+    ts = _turn_timeseries()
+    by_object = find_events(ts, EventOptions(overshoot_threshold_m=0.025))
+    by_keyword = find_events(ts, overshoot_threshold_m=0.025)
+    assert [tr.flagged for tr in by_object.transients] == [True, False]
+    assert [tr.flagged for tr in by_keyword.transients] == [True, False]
+    assert by_object.parameters == by_keyword.parameters
+    assert by_object.parameters["overshoot_threshold_m"] == 0.025
+    # Keywords override a given options object.
+    both = find_events(ts, EventOptions(overshoot_threshold_m=0.025), overshoot_threshold_m=0.03)
+    assert both.flags == []
+
+
+def test_explicit_options_are_used_as_given_and_none_keeps_the_analysis_value():
+    # A margin of 70 mm throughout: flagged below an 80 mm threshold (the
+    # analysis's), not below the 50 mm default.
+    ts = _turn_timeseries()
+    ts["margin_m"] = 0.07
+
+    class Options:
+        margin_threshold_m = 0.08
+
+    class AnalysisLike:
+        timeseries = ts
+        options = Options()
+
+    def margin_flags(ev):
+        return [f for f in ev.flags if f.kind == "margin"]
+
+    assert len(margin_flags(find_events(AnalysisLike()))) == 1
+    assert len(margin_flags(find_events(AnalysisLike(), margin_threshold_m=None))) == 1
+    assert margin_flags(find_events(AnalysisLike(), EventOptions())) == []
+    assert margin_flags(find_events(AnalysisLike(), margin_threshold_m=0.06)) == []
+
+
+def test_unknown_option_and_wrong_options_type_raise():
+    ts = _turn_timeseries()
+    with pytest.raises(TypeError, match="overshot_threshold_m"):
+        find_events(ts, overshot_threshold_m=0.02)
+    with pytest.raises(TypeError, match="EventOptions"):
+        find_events(ts, 0.02)  # the overshoot threshold is no longer positional
+
+
+def test_event_parameters_are_the_documented_ones():
+    # summary.json's event_parameters: the fourteen names the output documents,
+    # in this order (the turn-kind tolerance straight_tol_m_s2 is not among them).
+    assert list(find_events(_turn_timeseries()).parameters) == [
+        "overshoot_threshold_m", "margin_threshold_m", "demand_rate_tol_m_s3", "demand_level_tol_m_s2",
+        "min_steady_s", "settle_s", "smooth_s", "merge_gap_s", "settling_threshold", "rise_time_limits",
+        "min_roll_step_rad", "steady_band_m", "roll_residual_threshold_rad", "filtered_threshold_m",
+    ]
 
 
 # --- summary -----------------------------------------------------------------
@@ -418,7 +475,7 @@ def test_turning_default_flags_each_turn_transient(solver):
     # (up to the smoothing half-length).
     assert [tr.kind for tr in ev.transients] == ["turn-in", "turn-out"]
     tin, tout = ev.transients
-    pad = DEFAULT_SMOOTH_S / 2
+    pad = DEFAULTS.smooth_s / 2
     assert 3.0 - pad <= tin.start_s and tin.demand_end_s <= 4.0 + pad
     assert 8.0 - pad <= tout.start_s and tout.demand_end_s <= 9.0 + pad
     over = [f for f in ev.flags if f.kind == "overshoot"]

@@ -24,7 +24,7 @@ from zmp_analysis.io.logfile import LogData, read_log, write_log
 from zmp_analysis.model.robot import MassProperties, Part, Robot, load_robot
 from zmp_analysis.dynamics.kinematics import Trajectory, prescribe
 from zmp_analysis.analysis.pipeline import Analysis, AnalysisOptions, analyze
-from zmp_analysis.analysis.events import Events, find_events
+from zmp_analysis.analysis.events import EventOptions, Events, find_events
 from zmp_analysis.reporting.report import write_report
 from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.reporting.batch import BatchResult, run_batch
@@ -48,6 +48,7 @@ __all__ = [
     "Analysis",
     "AnalysisOptions",
     "analyze",
+    "EventOptions",
     "Events",
     "find_events",
     "build_summary",
