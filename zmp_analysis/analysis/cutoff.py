@@ -65,6 +65,8 @@ __all__ = [
     "filter_gain",
     "winter_cutoff",
     "assess",
+    "auto_max_hz",
+    "localize",
     "max_gap_for",
 ]
 
@@ -435,6 +437,34 @@ def _keep_cutoff(frequency_hz: float, sample_rate_hz: float) -> float | None:
     return None
 
 
+def _choose_cutoff(cutoff_hz, spec: Spectrum, top_hz: float):
+    """The cutoff to use, its method and reason, and Winter's residual curve if it was chosen by it.
+
+    Returns
+    -------
+    chosen_hz : float or None
+    method : {"winter-residual", "fixed", "none"}
+    reason : str
+    residual : (candidates_hz, residual_rad, intercept_rad)
+        Empty arrays and NaN unless ``cutoff_hz`` is :data:`AUTO`.
+    """
+    if isinstance(cutoff_hz, str):
+        if cutoff_hz != AUTO:
+            raise ValueError(f"cutoff_hz: expected a number, None or {AUTO!r}, got {cutoff_hz!r}")
+        chosen, residual_f, residual_r, intercept = winter_cutoff(spec, top_hz)
+        at_top = chosen >= residual_f[-1] - 1e-9
+        reason = (
+            f"Winter's residual analysis of the {spec.source} roll: the residual falls to the noise estimate "
+            f"{intercept:.2g} rad at {chosen:g} Hz"
+            + (f" (the highest candidate, {top_hz:g} Hz: no noise floor within reach)" if at_top else "")
+        )
+        return chosen, "winter-residual", reason, (residual_f, residual_r, intercept)
+    nothing = (np.zeros(0), np.zeros(0), math.nan)
+    if cutoff_hz is None:
+        return None, "none", "no filter (cutoff_hz=None)", nothing
+    return float(cutoff_hz), "fixed", f"given: {float(cutoff_hz):g} Hz", nothing
+
+
 def assess(log, robot, cutoff_hz, grid_rate_hz: float | None = None) -> FilterCheck:
     """Choose (or take) the cutoff of a log and estimate what it removes.
 
@@ -465,23 +495,7 @@ def assess(log, robot, cutoff_hz, grid_rate_hz: float | None = None) -> FilterCh
     zmp_per_rad = (inertia * (_TWO_PI * spec.frequency_hz) ** 2 + h * mg) / mg
     rate = spec.sample_rate_hz if grid_rate_hz is None else min(spec.sample_rate_hz, float(grid_rate_hz))
     top = auto_max_hz(rate, float(np.max(np.diff(t))))
-    residual_f = residual_r = np.zeros(0)
-    intercept = math.nan
-    if isinstance(cutoff_hz, str):
-        if cutoff_hz != AUTO:
-            raise ValueError(f"cutoff_hz: expected a number, None or {AUTO!r}, got {cutoff_hz!r}")
-        chosen, residual_f, residual_r, intercept = winter_cutoff(spec, top)
-        method = "winter-residual"
-        at_top = chosen >= residual_f[-1] - 1e-9
-        reason = (
-            f"Winter's residual analysis of the {source} roll: the residual falls to the noise estimate "
-            f"{intercept:.2g} rad at {chosen:g} Hz"
-            + (f" (the highest candidate, {top:g} Hz: no noise floor within reach)" if at_top else "")
-        )
-    elif cutoff_hz is None:
-        chosen, method, reason = None, "none", "no filter (cutoff_hz=None)"
-    else:
-        chosen, method, reason = float(cutoff_hz), "fixed", f"given: {float(cutoff_hz):g} Hz"
+    chosen, method, reason, (residual_f, residual_r, intercept) = _choose_cutoff(cutoff_hz, spec, top)
     gain = filter_gain(spec.frequency_hz, chosen, spec.sample_rate_hz)
     significant, removed, dominant, tau_removed = _removed(spec, gain, zmp_per_rad, mg)
     keep = _keep_cutoff(dominant, spec.sample_rate_hz) if dominant is not None and chosen is not None else None
