@@ -470,7 +470,7 @@ def test_turning_default_flags_each_turn_transient(solver):
     analysis = _bundled("turning_default.csv", solver)
     ev = find_events(analysis)
     # The scenario ramps the yaw rate up over 3–4 s and down over 8–9 s
-    # (simulate.py, scenario 'turning'); the smooth-step ramps start and end
+    # (controller/simulation.py, scenario 'turning'); the smooth-step ramps start and end
     # with zero slope, so the detected edges lie inside these intervals
     # (up to the smoothing half-length).
     assert [tr.kind for tr in ev.transients] == ["turn-in", "turn-out"]
@@ -530,7 +530,7 @@ def test_turning_conventional_steady_offset_is_h_v_omega_over_g():
 
 
 def test_noisy_turning_log_keeps_its_windows():
-    # Three times the nominal sensor noise of simulate.py on every logged
+    # Three times the nominal sensor noise of controller/simulation.py on every logged
     # signal: rate blips must not split the steady windows. The yaw ramps of
     # the scenario span 3–4 s and 8–9 s; the smoothing half-length and the
     # noise move the detected edges by a few samples only (0.1 s allowed).

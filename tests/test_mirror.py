@@ -6,9 +6,8 @@ roll moment negated; left and right columns swapped) must reflect the floor
 reaction: ``zmp_y`` negated, ``zmp_x`` unchanged, ``fz_left`` and ``fz_right``
 exchanged. A rigid model cannot say which front wheel slips sideways while the
 track on the floor widens with the lean, so the result is mirror-symmetric only
-if that choice is: both solvers keep the axle midpoint from slipping sideways.
-Constraining one wheel instead broke the property by 1.7e-4 m of ZMP on the
-bundled turning log and 4.8e-4 m on the push log.
+if that choice is: both solvers keep the axle midpoint from slipping sideways
+(constraining one wheel instead would favour one side and break the property).
 """
 
 from pathlib import Path
