@@ -4,7 +4,8 @@
 forces, the actuator figures, the steady windows, transients and flags of
 :func:`~zmp_analysis.analysis.events.find_events`, the cutoff the filter used
 and the options of the analysis. It holds no wall-clock quantities, so the
-same log and options always give the same summary, byte for byte.
+same log and options always give the same summary, byte for byte. The fields
+are described in the project's docs/outputs.md (section ``summary.json``).
 """
 
 from __future__ import annotations
