@@ -207,10 +207,36 @@ def test_suffix_matching_takes_the_longest_suffix(name, quantity, suffix):
         assert (split[0], split[1].suffix) == (quantity, suffix)
 
 
-def test_unit_table_is_consistent():
-    for suffix, unit in UNIT_SUFFIXES.items():
-        assert unit.suffix == suffix
-        assert UNIT_SUFFIXES[unit.si_suffix].is_si
+# Each converted unit and its factor to SI, from the units' definitions (the SI
+# prefix milli = 1e-3; 1 deg = pi/180 rad), not from the reader's table.
+_UNIT_DEFINITIONS = {
+    "_ms": ("_s", 1e-3),
+    "_mm": ("_m", 1e-3),
+    "_mm_s": ("_m_s", 1e-3),
+    "_mm_s2": ("_m_s2", 1e-3),
+    "_deg": ("_rad", math.radians(1.0)),
+    "_deg_s": ("_rad_s", math.radians(1.0)),
+    "_deg_s2": ("_rad_s2", math.radians(1.0)),
+}
+
+
+def test_unit_conversions_follow_the_units_definitions():
+    # Fails if a converted suffix lacks a definition above (a new unit must be
+    # checked), maps to the wrong SI suffix or quantity, or converts by another
+    # factor. rtol 1e-15: the reader rounds a factor and a product (or one
+    # division), the reference a product: a few ulp of 2.2e-16 apart at most.
+    values = np.array([0.0, 1.0, -2.5, 180.0, 1234.5, 1e-3])
+    converted = {s for s, unit in UNIT_SUFFIXES.items() if not unit.is_si}
+    assert converted == set(_UNIT_DEFINITIONS)
+    for suffix, (si_suffix, factor) in _UNIT_DEFINITIONS.items():
+        unit = UNIT_SUFFIXES[suffix]
+        assert unit.si_suffix == si_suffix and UNIT_SUFFIXES[si_suffix].is_si, suffix
+        assert unit.quantity == UNIT_SUFFIXES[si_suffix].quantity, suffix
+        np.testing.assert_allclose(unit.to_si(values), values * factor, rtol=1e-15, atol=0, err_msg=suffix)
+    for unit in UNIT_SUFFIXES.values():
+        if unit.is_si:  # SI values pass unchanged, bit for bit
+            assert unit.to_si(values) is values or np.array_equal(unit.to_si(values), values)
+    # Every canonical column's unit is one the reader accepts.
     assert {split_unit_suffix(c)[1].suffix for c in COLUMNS} <= set(UNIT_SUFFIXES)
 
 
