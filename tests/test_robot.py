@@ -1,4 +1,5 @@
-"""Tests of zmp_analysis.model.robot: mesh primitives, mass properties, the PR1 description."""
+"""Tests of zmp_analysis.model (mass properties, the description file, loading, the PR1 robot)
+and of the mesh primitives of cad/pr1/build_meshes.py."""
 
 from __future__ import annotations
 
@@ -14,21 +15,28 @@ import pytest
 import trimesh
 
 from zmp_analysis.errors import ModelError
-from zmp_analysis.model.robot import (
-    BODIES,
-    MassProperties,
-    box_mesh,
-    build_meshes,
-    cylinder_mesh,
-    load_robot,
-    shell_mesh,
-    stl_bytes,
-    write_stl,
-)
+from zmp_analysis.model import BODIES, MassProperties, format_summary, load_robot
 
 REPO = Path(__file__).resolve().parent.parent
 PR1_DIR = REPO / "cad" / "pr1"
 PR1_TOML = PR1_DIR / "robot.toml"
+
+
+def _load_build_script():
+    """cad/pr1/build_meshes.py as a module (a script of the repository, not of the package)."""
+    spec = importlib.util.spec_from_file_location("pr1_build_meshes", PR1_DIR / "build_meshes.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+BUILD_SCRIPT = _load_build_script()
+box_mesh = BUILD_SCRIPT.box_mesh
+build_meshes = BUILD_SCRIPT.build_meshes
+cylinder_mesh = BUILD_SCRIPT.cylinder_mesh
+shell_mesh = BUILD_SCRIPT.shell_mesh
+stl_bytes = BUILD_SCRIPT.stl_bytes
+write_stl = BUILD_SCRIPT.write_stl
 
 # Paper values (Fig. 17 / Table of the PR prototype): M, h, J; tread d = 0.4 m.
 PAPER_M_KG = 41.5
@@ -244,7 +252,7 @@ def test_pr1_summary_is_json_and_table(pr1):
     for p in back["parts"]:
         assert set(p) >= {"name", "body", "mass_kg", "com_m", "mesh"}
         assert (PR1_DIR / p["mesh"]).is_file()
-    table = pr1.format_summary()
+    table = format_summary(summary)
     assert "roll inertia" in table and all(p.name in table for p in pr1.parts)
 
 
@@ -318,10 +326,7 @@ def test_committed_meshes_match_generator(tmp_path):
 
 
 def test_build_script_runs(tmp_path):
-    spec = importlib.util.spec_from_file_location("pr1_build_meshes", PR1_DIR / "build_meshes.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert module.main(["--out", str(tmp_path), "--quiet"]) == 0
+    assert BUILD_SCRIPT.main(["--out", str(tmp_path), "--quiet"]) == 0
     assert (tmp_path / "battery.stl").read_bytes() == (PR1_DIR / "battery.stl").read_bytes()
 
 
@@ -687,11 +692,11 @@ def test_oversized_mesh_refused_before_it_is_loaded(tmp_path, capsys, monkeypatc
 
 def test_mesh_face_limit_is_the_face_count(monkeypatch):
     # the wheel mesh has 4 x 128 = 512 faces (cylinder_mesh): a limit of 511 refuses it, 512 not
-    from zmp_analysis.model import robot as robot_mod
+    from zmp_analysis.model import loading
 
-    monkeypatch.setattr(robot_mod, "MAX_MESH_FACES", 511)
+    monkeypatch.setattr(loading, "MAX_MESH_FACES", 511)
     _expect_model_error(SMALL_TOML, "wheel_left.stl", "mesh has 512 faces, above the limit of 511")
-    monkeypatch.setattr(robot_mod, "MAX_MESH_FACES", 512)
+    monkeypatch.setattr(loading, "MAX_MESH_FACES", 512)
     assert load_robot(SMALL_TOML).total_mass_kg == pytest.approx(7.0, rel=1e-12)
 
 
@@ -699,15 +704,13 @@ def test_numerical_warning_in_mass_properties_is_an_error(tmp_path, capsys, monk
     # No valid number reaches an overflow any more, so one is injected into the mass
     # computation: a real numpy overflow warning must become a one-line ModelError
     # naming the part, and nothing may reach stderr.
-    from zmp_analysis.model import robot as robot_mod
-
-    original = robot_mod.MassProperties.from_mesh
+    original = MassProperties.from_mesh
 
     def overflowing(mesh, **kwargs):
         np.float64(1e308) * np.float64(10.0)  # RuntimeWarning: overflow encountered
         return original(mesh, **kwargs)
 
-    monkeypatch.setattr(robot_mod.MassProperties, "from_mesh", staticmethod(overflowing))
+    monkeypatch.setattr(MassProperties, "from_mesh", staticmethod(overflowing))
     _expect_refused(SMALL_TOML, capsys, "valid_small.toml", "part 'wheel_left'",
                     "mass properties of wheel_left.stl are not finite: overflow")
 
