@@ -1,8 +1,8 @@
 """Tests of the exudyn replay against hand-derived rigid-body references.
 
 Every reference below is computed here with numpy from the robot's mass
-properties and the prescribed motion; nothing is shared with replay.py (or
-with newton_euler.py, except in the slow cross-check that names it).
+properties and the prescribed motion; nothing is shared with the replay
+package (or with newton_euler.py, except in the slow cross-check that names it).
 
 The model is the paper's Fig. 17 robot: an upper body, two legs that the ball
 screws move along the body z axis, and two wheels on the legs. The wheels tilt
@@ -395,8 +395,8 @@ def test_steady_turn_matches_closed_form(robot, v, omega, theta):
     zx, zy, total = zmp_of(df)
     # The rigid-body reference leaves no term out (wheel COMs at the hubs,
     # axisymmetric wheels), so what remains is the Newton tolerance: the
-    # multipliers converge to ~1e-4 N at relative tolerance 1e-10 (1e-7 m of
-    # ZMP at worst in the four-body model). 3e-7 m bounds it with margin,
+    # multipliers converge to ~1e-4 N at relative tolerance 1e-10 (of the
+    # order of 1e-7 m of ZMP). 3e-7 m bounds it with margin,
     # inside the required 1e-6 m. The pre-roll removes the start-up transient,
     # so this holds from row 0.
     np.testing.assert_allclose(zx, -moment[1] / force[2], atol=3e-7)
@@ -460,8 +460,8 @@ def test_rolling_body_at_standstill(robot):
     force, moment, subsystem = rolling_reference(robot, theta_of_t, t[rows])
     zx, zy, total = zmp_of(df.iloc[rows])
     # Generalized-alpha's accelerations of position-driven coordinates are
-    # second-order accurate: about 1e-6 m of lateral ZMP at h = 1 ms in the
-    # four-body model (2.7e-7 m at 0.5 ms, ratio 4 = h²). 2e-6 m bounds it
+    # second-order accurate: of the order of 1e-6 m of lateral ZMP at
+    # h = 1 ms (a quarter of it at 0.5 ms, ratio 4 = h²). 2e-6 m bounds it
     # from the first row on (the pre-roll removes the start-up transient).
     np.testing.assert_allclose(zy, moment[:, 0] / force[:, 2], atol=2e-6)
     np.testing.assert_allclose(zx, -moment[:, 1] / force[:, 2], atol=2e-6)
@@ -715,8 +715,28 @@ def test_parallel_replay_joins_its_parts_seamlessly():
     np.testing.assert_allclose(zmp_of(parts)[1], zmp_of(one)[1], atol=1e-7)
     for col in ("fz_left_N", "fz_right_N", "fz_rear_N", "actuator_force_left_N", "tau_id_Nm"):
         np.testing.assert_allclose(parts[col], one[col], atol=1e-3, err_msg=col)
+    # The workers get their inputs as arguments, not from state the parent
+    # sets before forking: started by spawn (nothing inherited) they compute
+    # the same parts from the same numbers, bit for bit.
+    spawned = replay.replay_parallel(traj, robot, 3, start_method="spawn")
+    np.testing.assert_array_equal(spawned.to_numpy(), parts.to_numpy())
     # too short for two parts of MIN_SAMPLES_PER_PART: the plain replay
     short = traj.slice(0, replay.MIN_SAMPLES_PER_PART + 10)
     np.testing.assert_array_equal(replay.replay_parallel(short, robot, 4).to_numpy(), replay.replay(short, robot).to_numpy())
     with pytest.raises(ValueError, match="jobs"):
         replay.replay_parallel(traj, robot, 0)
+
+
+def test_parallel_parts_follow_the_documented_rule():
+    # The rule by hand: min(jobs, n // 2000) parts of nearly equal length,
+    # each replayed from 100 samples (MID_LOG_WARMUP_STEPS) before the first
+    # sample it keeps; one part means the plain replay in this process.
+    Part = replay.Part
+    assert replay.MIN_SAMPLES_PER_PART == 2000 and replay.MID_LOG_WARMUP_STEPS == 100
+    assert replay.plan_parts(6000, 3) == [Part(0, 0, 2000), Part(1900, 2000, 4000), Part(3900, 4000, 6000)]
+    assert replay.plan_parts(5000, 8) == [Part(0, 0, 2500), Part(2400, 2500, 5000)]
+    assert replay.plan_parts(3999, 2) == [Part(0, 0, 3999)]
+    assert replay.plan_parts(12001, 1) == [Part(0, 0, 12001)]
+    for jobs in (0, 1.5, -2):
+        with pytest.raises(ValueError, match="jobs"):
+            replay.plan_parts(6000, jobs)
