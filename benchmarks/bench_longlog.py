@@ -86,7 +86,7 @@ def child(mode: str, log: str, out: str) -> dict:
 
     from zmp_analysis.analysis import events, longlog, pipeline
     from zmp_analysis.io.logfile import read_log
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     robot = load_robot()
     rss_imports = _rss_bytes()

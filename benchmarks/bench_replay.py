@@ -61,7 +61,7 @@ sys.path.insert(0, str(ROOT))
 from zmp_analysis import __version__, analyze  # noqa: E402
 from zmp_analysis.dynamics import kinematics, newton_euler  # noqa: E402
 from zmp_analysis.io.logfile import read_log  # noqa: E402
-from zmp_analysis.model.robot import GRAVITY_M_S2, load_robot  # noqa: E402
+from zmp_analysis.model import GRAVITY_M_S2, load_robot  # noqa: E402
 
 LOG_PATH = ROOT / "logs" / "turning_default.csv"
 RATE_HZ = 1000.0

@@ -24,7 +24,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from zmp_analysis import __version__  # noqa: E402
-from zmp_analysis.model.robot import load_robot  # noqa: E402
+from zmp_analysis.model import load_robot  # noqa: E402
 from zmp_analysis.controller.simulation import SimulationOptions, simulate, simulate_core  # noqa: E402
 
 CASES = [

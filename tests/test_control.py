@@ -236,7 +236,7 @@ def test_design_command_json_and_exit_codes(capsys):
 def test_design_command_plant_is_the_bundled_robot(capsys):
     # Without --robot the plant is the bundled robot's J, M, h as load_robot computes
     # them from the meshes (not the paper's literals); exact: the same floats pass through.
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     robot = load_robot()
     _code, text = _design_cli(["--json"], capsys)

@@ -15,7 +15,7 @@ from zmp_analysis.cli.app import main
 from zmp_analysis.analysis.events import find_events
 from zmp_analysis.dynamics.kinematics import FILTER_ORDER
 from zmp_analysis.io.logfile import LogData
-from zmp_analysis.model.robot import GRAVITY_M_S2, load_robot
+from zmp_analysis.model import GRAVITY_M_S2, load_robot
 from zmp_analysis.controller.simulation import SimulationOptions, simulate
 
 LOGS = Path(__file__).resolve().parents[1] / "logs"

@@ -18,7 +18,7 @@ from zmp_analysis.dynamics import kinematics
 from zmp_analysis.reporting import report
 from zmp_analysis.cli.app import main
 from zmp_analysis.io.logfile import LogData, PhysicalLimits, read_log, write_log
-from zmp_analysis.model.robot import GRAVITY_M_S2, load_robot
+from zmp_analysis.model import GRAVITY_M_S2, load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 TURNING = ROOT / "logs" / "turning_default.csv"

@@ -5,7 +5,7 @@ import pytest
 
 from zmp_analysis.dynamics import newton_euler
 from zmp_analysis.dynamics.kinematics import from_samples
-from zmp_analysis.model.robot import GRAVITY_M_S2, load_robot
+from zmp_analysis.model import GRAVITY_M_S2, load_robot
 from zmp_analysis.dynamics.zmp import zmp_frame
 
 

@@ -331,7 +331,7 @@ def test_invalid_options_raise_value_error(scenario, kw, message):
 
 @pytest.fixture(scope="module")
 def robot():
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     return load_robot()
 

@@ -21,7 +21,7 @@ except _metadata.PackageNotFoundError:  # running from a source tree without ins
 
 from zmp_analysis.errors import LogFormatError, ModelError, SimulationError, SolverError, ZmpError
 from zmp_analysis.io.logfile import LogData, read_log, write_log
-from zmp_analysis.model.robot import MassProperties, Part, Robot, load_robot
+from zmp_analysis.model import MassProperties, Part, Robot, load_robot
 from zmp_analysis.dynamics.kinematics import Trajectory, prescribe
 from zmp_analysis.analysis.pipeline import Analysis, AnalysisOptions, analyze
 from zmp_analysis.analysis.events import EventOptions, Events, find_events

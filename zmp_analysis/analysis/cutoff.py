@@ -48,7 +48,7 @@ import numpy as np
 from scipy import signal
 
 from zmp_analysis.dynamics.kinematics import FILTER_ORDER, median_grid
-from zmp_analysis.model.robot import GRAVITY_M_S2
+from zmp_analysis.model import GRAVITY_M_S2
 
 __all__ = [
     "AUTO",

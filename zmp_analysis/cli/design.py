@@ -54,7 +54,7 @@ def run(argv) -> int:
     args = build_parser().parse_args(argv)
 
     from zmp_analysis.controller.design import PlantParameters, design_report, plot_design, resolve_controller
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     params = resolve_controller(args.preset or "default", args.kc, args.w1_hz, args.w2_hz)
     plant = PlantParameters.from_robot(load_robot(args.robot))

@@ -22,7 +22,7 @@ def run(argv) -> int:
     args = build_parser().parse_args(argv)
 
     from zmp_analysis.errors import ModelError
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     robot = load_robot(args.robot)
     if args.json:

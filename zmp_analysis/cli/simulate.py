@@ -114,7 +114,7 @@ def run(argv) -> int:
 
     from zmp_analysis.controller.simulation import simulate
     from zmp_analysis.io.logfile import write_log
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     robot = load_robot(args.robot)
     log = simulate(args.scenario, simulation_options(args), robot)

@@ -899,7 +899,7 @@ def simulate(scenario: str, options: SimulationOptions | None = None, robot=None
     from zmp_analysis.io.logfile import LogData
 
     if robot is None:
-        from zmp_analysis.model.robot import load_robot
+        from zmp_analysis.model import load_robot
 
         robot = load_robot()
     plant = PlantParameters.from_robot(robot)
@@ -996,7 +996,7 @@ def regenerate_logs(out_dir, robot=None) -> list[Path]:
     from zmp_analysis.io.logfile import write_log
 
     if robot is None:
-        from zmp_analysis.model.robot import load_robot
+        from zmp_analysis.model import load_robot
 
         robot = load_robot()
     out = Path(out_dir)

@@ -60,7 +60,7 @@ import numpy as np
 import pandas as pd
 
 from zmp_analysis.dynamics import jets
-from zmp_analysis.model.robot import GRAVITY_M_S2
+from zmp_analysis.model import GRAVITY_M_S2
 
 __all__ = ["solve", "body_loads"]
 

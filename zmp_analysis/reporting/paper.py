@@ -1160,7 +1160,7 @@ def build_paper(solver: str = "newton-euler", robot=None, command: str | None = 
 
     from zmp_analysis import __version__
     from zmp_analysis.analysis.pipeline import SOLVERS
-    from zmp_analysis.model.robot import Robot, load_robot
+    from zmp_analysis.model import Robot, load_robot
 
     if solver not in SOLVERS:
         raise ValueError(f"solver: unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}")
