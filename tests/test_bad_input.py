@@ -38,7 +38,7 @@ from zmp_analysis.io.logfile import (
     read_log,
     write_log,
 )
-from zmp_analysis.model.robot import bundled_robot_path, load_robot
+from zmp_analysis.model import bundled_robot_path, load_robot
 from cli_command import cli_command
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -20,7 +20,7 @@ import pandas as pd
 from zmp_analysis.analysis import cutoff, events
 from zmp_analysis.dynamics import kinematics, newton_euler, zmp
 from zmp_analysis.io import MAX_TIME_STEP_S, LogData, PhysicalLimits, read_log
-from zmp_analysis.model.robot import Robot, load_robot
+from zmp_analysis.model import Robot, load_robot
 
 __all__ = ["SOLVERS", "AnalysisOptions", "Analysis", "analyze", "physical_limits"]
 

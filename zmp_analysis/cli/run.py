@@ -93,7 +93,7 @@ def run(argv) -> int:
     from zmp_analysis.io.logfile import read_log
     from zmp_analysis.analysis.pipeline import analyze, physical_limits
     from zmp_analysis.reporting.report import write_report
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     options = analysis_options(args, default_replay_jobs=max(1, min(os.cpu_count() or 1, MAX_DEFAULT_REPLAY_JOBS)))
     check_out_dir(args.out)

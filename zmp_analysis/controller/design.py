@@ -72,7 +72,7 @@ import control as ct
 import numpy as np
 
 from zmp_analysis.io.files import write_atomic
-from zmp_analysis.model.robot import GRAVITY_M_S2
+from zmp_analysis.model import GRAVITY_M_S2
 
 __all__ = [
     "GRAVITY_M_S2",

@@ -52,7 +52,7 @@ from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.analysis.pipeline import AnalysisOptions, analyze
 from zmp_analysis.reporting.html import CSS, esc, mm, num
 from zmp_analysis.reporting.report import safe_name, write_report
-from zmp_analysis.model.robot import load_robot
+from zmp_analysis.model import load_robot
 
 __all__ = ["SUMMARY_COLUMNS", "DEFAULT_SCHEDULER_TIMEOUT_S", "LogOutcome", "BatchResult", "expand_paths",
            "process_log", "report_names", "run_batch"]
