@@ -81,7 +81,7 @@ def robot(request):
     """The stand-in above and the bundled PR1 description (robot.py)."""
     if request.param == "standin":
         return standin_robot()
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     return load_robot()
 
@@ -637,7 +637,7 @@ def test_bad_trajectory_is_rejected(robot):
 def test_graphics_attach_part_meshes():
     # graphics=True puts every part's mesh, moved into its body's frame, on
     # the body; the replay results do not change (graphics carry no physics).
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     robot = load_robot()
     traj = steady_trajectory(robot, 0.2, 0.1, 0.01, n=6)
@@ -671,7 +671,7 @@ def test_bundled_log_agrees_with_newton_euler(log_name):
 
     from zmp_analysis.dynamics import kinematics, newton_euler
     from zmp_analysis.io.logfile import read_log
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     robot = load_robot()
     log = read_log(Path(__file__).resolve().parents[1] / "logs" / log_name)
@@ -703,7 +703,7 @@ def test_parallel_replay_joins_its_parts_seamlessly():
 
     from zmp_analysis.dynamics import kinematics
     from zmp_analysis.io.logfile import read_log
-    from zmp_analysis.model.robot import load_robot
+    from zmp_analysis.model import load_robot
 
     robot = load_robot()
     log = read_log(Path(__file__).resolve().parents[1] / "logs" / "turning_default.csv")

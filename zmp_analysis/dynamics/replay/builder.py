@@ -106,7 +106,7 @@ from exudyn.itemInterface import (
 from zmp_analysis.dynamics.replay.drive import BodyStart
 from zmp_analysis.dynamics.replay.rotations import SCREW_FRAME, euler_parameters, euler_parameters_rate, inertia6, rot_x
 from zmp_analysis.errors import ModelError
-from zmp_analysis.model.robot import BODIES, GRAVITY_M_S2
+from zmp_analysis.model import BODIES, GRAVITY_M_S2
 
 __all__ = ["RobotGeometry", "ModelBuilder"]
 

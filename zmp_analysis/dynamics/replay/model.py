@@ -24,7 +24,7 @@ from zmp_analysis.dynamics.replay.drive import body_starts, check_trajectory, ex
 from zmp_analysis.dynamics.replay.results import forces_from_sensors
 from zmp_analysis.dynamics.replay.settings import ReplaySettings
 from zmp_analysis.errors import SolverError
-from zmp_analysis.model.robot import BODIES, GRAVITY_M_S2
+from zmp_analysis.model import BODIES, GRAVITY_M_S2
 
 __all__ = ["ReplayModel", "build_model"]
 
