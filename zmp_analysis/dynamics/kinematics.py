@@ -91,9 +91,9 @@ __all__ = [
 ]
 
 #: Default low-pass cutoff [Hz]. The closed-loop roll dynamics and the turning
-#: demand live below ~3 Hz. On the bundled turning log 5 Hz distorts the ZMP by
-#: 0.045 mm at most, and with the simulated IMU noise (1e-4 rad) the ZMP error
-#: stays at 1.4 mm peak, 0.18 mm rms (benchmarks/RESULTS_noise.md).
+#: demand live below ~3 Hz, so 5 Hz keeps them while it removes most of the
+#: sensor noise that the double differentiation of the roll would amplify
+#: (what it costs and gains on the bundled logs: docs/accuracy.md).
 DEFAULT_CUTOFF_HZ = 5.0
 
 #: Order of the Butterworth low-pass filter (applied twice by ``sosfiltfilt``,
@@ -329,6 +329,76 @@ def drive_rates(roll: jets.Jet, wheel_left: jets.Jet, wheel_right: jets.Jet, whe
     return v, yaw_rate, v_lateral
 
 
+def _check_samples(t: np.ndarray, actuator_left_m, actuator_right_m, source: str) -> None:
+    if t.ndim != 1 or t.size < 4:
+        raise ValueError(f"{source}: need at least 4 samples to prescribe a trajectory, got {t.size}")
+    if not np.all(np.diff(t) > 0):
+        raise ValueError(f"{source}: time_s must strictly increase")
+    if (actuator_left_m is None) != (actuator_right_m is None):
+        raise ValueError(f"{source}: give both actuator strokes or neither")
+
+
+def _uniform_grid(t: np.ndarray, rate_hz: float | None, source: str) -> tuple[np.ndarray, float]:
+    """The uniform grid [s] and its step [s]: the stamps' median step (:func:`median_grid`) or ``1 / rate_hz``."""
+    if rate_hz is None:
+        grid, dt = median_grid(t)
+    else:
+        if not np.isfinite(rate_hz) or rate_hz <= 0:
+            raise ValueError(f"{source}: resample rate must be positive, got {rate_hz!r} Hz")
+        dt = 1.0 / float(rate_hz)
+        n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
+        grid = t[0] + dt * np.arange(n)
+    if grid.size < 4:
+        raise ValueError(f"{source}: log spans only {grid.size} samples at {1 / dt:g} Hz")
+    return grid, dt
+
+
+def _smoothed(t: np.ndarray, signals: dict, grid: np.ndarray, dt: float, cutoff_hz: float | None, source: str) -> dict:
+    """Each signal linearly interpolated onto the grid, then low-pass filtered unless ``cutoff_hz`` is None."""
+    on_grid = {k: np.interp(grid, t, np.asarray(x, dtype=float)) for k, x in signals.items()}
+    if cutoff_hz is None:
+        return on_grid
+    nyquist = 0.5 / dt
+    if not np.isfinite(cutoff_hz) or cutoff_hz <= 0 or cutoff_hz >= nyquist:
+        raise ValueError(
+            f"{source}: cutoff {cutoff_hz!r} Hz must be positive and below the "
+            f"Nyquist frequency {nyquist:g} Hz of the {1 / dt:g} Hz grid"
+        )
+    return {k: _lowpass(x, dt, cutoff_hz) for k, x in on_grid.items()}
+
+
+def _jet(grid: np.ndarray, samples: np.ndarray) -> jets.Jet:
+    """The samples with the first and second derivatives of their spline."""
+    spline = _spline(grid, samples)
+    return jets.Jet(samples, spline(grid, 1), spline(grid, 2))
+
+
+def _roll_and_strokes(signals: dict, grid: np.ndarray, track_m: float):
+    """Roll jet that drives the model, the antisymmetric stroke jet ``(s_L − s_R)/2`` and the common part [m].
+
+    From the logged strokes when ``signals`` has them (``sl``, ``sr``): roll
+    ``atan((s_L − s_R)/b)``; otherwise from the logged roll through
+    ``(b/2) tan θ``, the roll kept as logged (``atan(tan θ) = θ``) and no
+    common part.
+    """
+    b = float(track_m)
+    if "sl" in signals:
+        half = (_jet(grid, signals["sl"]) - _jet(grid, signals["sr"])) * 0.5
+        common = 0.5 * (signals["sl"] + signals["sr"])
+        return jets.atan(half * (2.0 / b)), half, common
+    roll = _jet(grid, signals["roll"])
+    return roll, jets.tan(roll) * (0.5 * b), np.zeros(grid.size)
+
+
+def _pose(grid: np.ndarray, v: jets.Jet, yaw_rate: jets.Jet, v_lat: jets.Jet):
+    """Heading [rad] and world position of the origin ``(x, y)`` [m], integrated with the spline antiderivative."""
+    yaw = _integral(grid, yaw_rate.v)
+    cos_yaw, sin_yaw = np.cos(yaw), np.sin(yaw)
+    x_m = _integral(grid, v.v * cos_yaw - v_lat.v * sin_yaw)
+    y_m = _integral(grid, v.v * sin_yaw + v_lat.v * cos_yaw)
+    return yaw, x_m, y_m
+
+
 def from_samples(
     time_s,
     roll_rad,
@@ -343,6 +413,10 @@ def from_samples(
     actuator_right_m=None,
 ) -> Trajectory:
     """Build a trajectory from sampled roll angle, wheel speeds and strokes.
+
+    The steps of the module notes: resample onto a uniform grid, low-pass
+    filter, differentiate and integrate through the splines, then the drive
+    kinematics (:func:`drive_rates`) and the pose.
 
     Parameters
     ----------
@@ -381,71 +455,19 @@ def from_samples(
         one stroke is given.
     """
     t = np.asarray(time_s, dtype=float)
-    if t.ndim != 1 or t.size < 4:
-        raise ValueError(f"{source}: need at least 4 samples to prescribe a trajectory, got {t.size}")
-    if not np.all(np.diff(t) > 0):
-        raise ValueError(f"{source}: time_s must strictly increase")
-    if (actuator_left_m is None) != (actuator_right_m is None):
-        raise ValueError(f"{source}: give both actuator strokes or neither")
+    _check_samples(t, actuator_left_m, actuator_right_m, source)
     strokes_logged = actuator_left_m is not None
-    span = t[-1] - t[0]
-    if rate_hz is None:
-        grid, dt = median_grid(t)
-        n = grid.size
-    else:
-        if not np.isfinite(rate_hz) or rate_hz <= 0:
-            raise ValueError(f"{source}: resample rate must be positive, got {rate_hz!r} Hz")
-        dt = 1.0 / float(rate_hz)
-        n = int(np.floor(span / dt + 1e-9)) + 1
-        grid = t[0] + dt * np.arange(n)
-    if n < 4:
-        raise ValueError(f"{source}: log spans only {n} samples at {1 / dt:g} Hz")
-
-    def uniform(x) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        return np.interp(grid, t, x)
-
+    grid, dt = _uniform_grid(t, rate_hz, source)
     signals = {"roll": roll_rad, "wl": wheel_left_rad_s, "wr": wheel_right_rad_s}
     if strokes_logged:
         signals |= {"sl": actuator_left_m, "sr": actuator_right_m}
-    signals = {k: uniform(x) for k, x in signals.items()}
-    if cutoff_hz is not None:
-        nyquist = 0.5 / dt
-        if not np.isfinite(cutoff_hz) or cutoff_hz <= 0 or cutoff_hz >= nyquist:
-            raise ValueError(
-                f"{source}: cutoff {cutoff_hz!r} Hz must be positive and below the "
-                f"Nyquist frequency {nyquist:g} Hz of the {1 / dt:g} Hz grid"
-            )
-        signals = {k: _lowpass(x, dt, cutoff_hz) for k, x in signals.items()}
-
-    def jet(samples: np.ndarray) -> jets.Jet:
-        spline = _spline(grid, samples)
-        return jets.Jet(samples, spline(grid, 1), spline(grid, 2))
-
-    logged_roll = jet(signals["roll"])
-    b = float(track_m)
-    if strokes_logged:
-        logged_left = jet(signals["sl"])
-        logged_right = jet(signals["sr"])
-        half = (logged_left - logged_right) * 0.5
-        common = 0.5 * (signals["sl"] + signals["sr"])
-        roll = jets.atan(half * (2.0 / b))
-    else:
-        half = jets.tan(logged_roll) * (0.5 * b)
-        common = np.zeros(n)
-        roll = logged_roll  # atan(tan θ) = θ: keep the logged samples exactly
+    signals = _smoothed(t, signals, grid, dt, cutoff_hz, source)
+    roll, half, common = _roll_and_strokes(signals, grid, track_m)
     left, right = half, -half
-
-    wl = jet(signals["wl"])
-    wr = jet(signals["wr"])
-    v, yaw_rate, v_lat = drive_rates(roll, wl, wr, wheel_radius_m, b)
-    yaw = _integral(grid, yaw_rate.v)
-    # Position of the origin: integrate its world velocity with the spline
-    # antiderivative.
-    cos_yaw, sin_yaw = np.cos(yaw), np.sin(yaw)
-    x_m = _integral(grid, v.v * cos_yaw - v_lat.v * sin_yaw)
-    y_m = _integral(grid, v.v * sin_yaw + v_lat.v * cos_yaw)
-
+    wl = _jet(grid, signals["wl"])
+    wr = _jet(grid, signals["wr"])
+    v, yaw_rate, v_lat = drive_rates(roll, wl, wr, wheel_radius_m, float(track_m))
+    yaw, x_m, y_m = _pose(grid, v, yaw_rate, v_lat)
     return Trajectory(
         time_s=grid,
         dt_s=dt,

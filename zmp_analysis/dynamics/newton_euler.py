@@ -1,6 +1,6 @@
 """Independent Newton–Euler path: floor reaction and actuator forces from momentum rates.
 
-The robot is five rigid bodies (paper Fig. 17, :data:`robot.BODIES`): the upper
+The robot is five rigid bodies (paper Fig. 17, :data:`~zmp_analysis.model.BODIES`): the upper
 body, two legs that the ball screws move along the body z axis, and two wheels
 spinning on the legs. Given the prescribed trajectory, the pose of every body is
 known in closed form as a function of the strokes, so every centre-of-mass
@@ -104,6 +104,77 @@ def _euler(inertia: np.ndarray, rot: _Roll, w, w_dot):
     return rot.apply((iwd[0] + wx[0], iwd[1] + wx[1], iwd[2] + wx[2]))
 
 
+class _FrameMotion:
+    """The robot frame's motion and the body's roll of a trajectory, for the points of the bodies.
+
+    The frame turns with Ω = (0, 0, ψ') and its origin accelerates by
+    a_O = (v' − ψ' v_lat, v_lat' + ψ' v, 0); the body and the legs turn with
+    ``w = (θ', 0, ψ')``, inertial rate ``ẇ = (θ'', ψ' θ', ψ'')``.
+    """
+
+    def __init__(self, traj):
+        self.psi_d = traj.yaw_rate_rad_s
+        self.psi_dd = traj.yaw_acc_rad_s2
+        self.psi_d2 = self.psi_d * self.psi_d
+        v_lat = traj.v_lateral_m_s
+        self.a_ox = traj.accel_m_s2 - self.psi_d * v_lat
+        self.a_oy = traj.v_lateral_rate_m_s2 + traj.v_m_s * self.psi_d
+        theta = jets.Jet(traj.roll_rad, traj.roll_rate_rad_s, traj.roll_acc_rad_s2)
+        self.cos_t, self.sin_t = jets.cos(theta), jets.sin(theta)
+        self.rot = _Roll(traj.roll_rad)
+        th_d, th_dd = traj.roll_rate_rad_s, traj.roll_acc_rad_s2
+        self.w = (th_d, 0.0, self.psi_d)
+        self.w_dot = (th_dd, self.psi_d * th_d, self.psi_dd)
+
+    def position(self, b, stroke=None):
+        """Robot-frame position of the body point b (a leg point if stroke is given) as jets."""
+        by, bz = jets.const(float(b[1])), jets.const(float(b[2]))
+        if stroke is not None:
+            bz = bz - stroke
+        return (jets.const(float(b[0])), by * self.cos_t - bz * self.sin_t, by * self.sin_t + bz * self.cos_t)
+
+    def absolute_accel(self, p):
+        """Position r and absolute acceleration of a point given as a triple of jets (relative motion)."""
+        r = tuple(np.asarray(c.v, float) for c in p)
+        v_rel = tuple(np.asarray(c.d, float) for c in p)
+        a_rel = tuple(np.asarray(c.dd, float) for c in p)
+        psi_d, psi_dd, psi_d2 = self.psi_d, self.psi_dd, self.psi_d2
+        accel = (
+            self.a_ox - psi_dd * r[1] - psi_d2 * r[0] - 2.0 * psi_d * v_rel[1] + a_rel[0],
+            self.a_oy + psi_dd * r[0] - psi_d2 * r[1] + 2.0 * psi_d * v_rel[0] + a_rel[1],
+            a_rel[2],
+        )
+        return r, accel
+
+
+def _leg_and_wheel_loads(traj, robot, motion: _FrameMotion, side: str) -> dict:
+    """Loads of ``leg_{side}`` and ``wheel_{side}`` (see :func:`body_loads`), in that order."""
+    rot, w, w_dot = motion.rot, motion.w, motion.w_dot
+    e_y = (0.0, rot.c, rot.s)
+    stroke = jets.Jet(
+        getattr(traj, f"actuator_{side}_m"),
+        getattr(traj, f"actuator_{side}_m_s"),
+        getattr(traj, f"actuator_{side}_m_s2"),
+    )
+    loads = {}
+    mp = robot.body_mass(f"leg_{side}")
+    r, a = motion.absolute_accel(motion.position(mp.com_m, stroke))
+    loads[f"leg_{side}"] = (mp.mass_kg, r, a, _euler(np.asarray(mp.inertia_com_kgm2, float), rot, w, w_dot))
+
+    mp = robot.body_mass(f"wheel_{side}")
+    r, a = motion.absolute_accel(motion.position(robot.wheel_hub_m(side), stroke))
+    spin_d = getattr(traj, f"wheel_{side}_rad_s")
+    spin_dd = getattr(traj, f"wheel_{side}_rad_s2")
+    w_wheel = tuple(w[k] + spin_d * e_y[k] for k in range(3))
+    w_x_ey = _cross(w, e_y)
+    w_wheel_dot = tuple(w_dot[k] + spin_dd * e_y[k] + spin_d * w_x_ey[k] for k in range(3))
+    # Axisymmetric wheel: its inertia in robot axes depends only on the axle's
+    # direction, so R = Rx(θ) stands for the wheel's rotation.
+    hdot = _euler(np.asarray(mp.inertia_com_kgm2, float), rot, w_wheel, w_wheel_dot)
+    loads[f"wheel_{side}"] = (mp.mass_kg, r, a, hdot)
+    return loads
+
+
 def body_loads(traj, robot):
     """Inertial loads of each body, in the robot frame.
 
@@ -124,7 +195,8 @@ def body_loads(traj, robot):
     dict
         ``{body: (m, r, a, hdot)}`` with mass [kg], the COM position relative to
         the origin [m], the absolute COM acceleration [m/s^2] and the rate of
-        angular momentum about the COM [N m], each a triple in robot-frame axes.
+        angular momentum about the COM [N m], each a triple in robot-frame axes;
+        in the order upper, then leg and wheel of the left and the right side.
 
     Notes
     -----
@@ -138,67 +210,50 @@ def body_loads(traj, robot):
     its spin φ' about ``e_y = R e_y``: ``w + φ' e_y``, rate
     ``ẇ + φ'' e_y + φ' (w × e_y)``.
     """
-    psi_d = traj.yaw_rate_rad_s
-    psi_dd = traj.yaw_acc_rad_s2
-    psi_d2 = psi_d * psi_d
-    v_lat = traj.v_lateral_m_s
-    a_ox = traj.accel_m_s2 - psi_d * v_lat
-    a_oy = traj.v_lateral_rate_m_s2 + traj.v_m_s * psi_d
-
-    theta = jets.Jet(traj.roll_rad, traj.roll_rate_rad_s, traj.roll_acc_rad_s2)
-    cos_t, sin_t = jets.cos(theta), jets.sin(theta)
-    rot = _Roll(traj.roll_rad)
-
-    def position(b, stroke=None):
-        """Robot-frame position of the body point b (a leg point if stroke is given) as jets."""
-        by, bz = jets.const(float(b[1])), jets.const(float(b[2]))
-        if stroke is not None:
-            bz = bz - stroke
-        return (jets.const(float(b[0])), by * cos_t - bz * sin_t, by * sin_t + bz * cos_t)
-
-    def absolute_accel(p):
-        r = tuple(np.asarray(c.v, float) for c in p)
-        v_rel = tuple(np.asarray(c.d, float) for c in p)
-        a_rel = tuple(np.asarray(c.dd, float) for c in p)
-        accel = (
-            a_ox - psi_dd * r[1] - psi_d2 * r[0] - 2.0 * psi_d * v_rel[1] + a_rel[0],
-            a_oy + psi_dd * r[0] - psi_d2 * r[1] + 2.0 * psi_d * v_rel[0] + a_rel[1],
-            a_rel[2],
-        )
-        return r, accel
-
-    th_d, th_dd = traj.roll_rate_rad_s, traj.roll_acc_rad_s2
-    w = (th_d, 0.0, psi_d)
-    w_dot = (th_dd, psi_d * th_d, psi_dd)
-
+    motion = _FrameMotion(traj)
     loads = {}
     mp = robot.body_mass("upper")
-    r, a = absolute_accel(position(mp.com_m))
-    loads["upper"] = (mp.mass_kg, r, a, _euler(np.asarray(mp.inertia_com_kgm2, float), rot, w, w_dot))
-
-    e_y = (0.0, rot.c, rot.s)
+    r, a = motion.absolute_accel(motion.position(mp.com_m))
+    loads["upper"] = (mp.mass_kg, r, a, _euler(np.asarray(mp.inertia_com_kgm2, float), motion.rot, motion.w, motion.w_dot))
     for side in SIDES:
-        stroke = jets.Jet(
-            getattr(traj, f"actuator_{side}_m"),
-            getattr(traj, f"actuator_{side}_m_s"),
-            getattr(traj, f"actuator_{side}_m_s2"),
-        )
-        mp = robot.body_mass(f"leg_{side}")
-        r, a = absolute_accel(position(mp.com_m, stroke))
-        loads[f"leg_{side}"] = (mp.mass_kg, r, a, _euler(np.asarray(mp.inertia_com_kgm2, float), rot, w, w_dot))
-
-        mp = robot.body_mass(f"wheel_{side}")
-        r, a = absolute_accel(position(robot.wheel_hub_m(side), stroke))
-        spin_d = getattr(traj, f"wheel_{side}_rad_s")
-        spin_dd = getattr(traj, f"wheel_{side}_rad_s2")
-        w_wheel = tuple(w[k] + spin_d * e_y[k] for k in range(3))
-        w_x_ey = _cross(w, e_y)
-        w_wheel_dot = tuple(w_dot[k] + spin_dd * e_y[k] + spin_d * w_x_ey[k] for k in range(3))
-        # Axisymmetric wheel: its inertia in robot axes depends only on the axle's
-        # direction, so R = Rx(θ) stands for the wheel's rotation.
-        hdot = _euler(np.asarray(mp.inertia_com_kgm2, float), rot, w_wheel, w_wheel_dot)
-        loads[f"wheel_{side}"] = (mp.mass_kg, r, a, hdot)
+        loads.update(_leg_and_wheel_loads(traj, robot, motion, side))
     return loads
+
+
+def _wrench(traj, robot, g: float):
+    """Total force and moment about the origin that the floor must supply, and each leg+wheel subsystem's force.
+
+    Sums ``m (a + g e_z)``, ``r × m (a + g e_z) + Ḣ`` over the bodies, and
+    ``m (a + g e_z)`` over each side's leg and wheel (component triples).
+    """
+    n = len(traj)
+    force = [np.zeros(n), np.zeros(n), np.zeros(n)]
+    moment = [np.zeros(n), np.zeros(n), np.zeros(n)]
+    subsystem = {side: [np.zeros(n), np.zeros(n), np.zeros(n)] for side in SIDES}
+    for body, (m, r, a, hd) in body_loads(traj, robot).items():
+        f = (m * a[0], m * a[1], m * (a[2] + g))
+        rf = _cross(r, f)
+        for k in range(3):
+            force[k] += f[k]
+            moment[k] += rf[k] + hd[k]
+        side = body.rpartition("_")[2]
+        if side in subsystem:
+            for k in range(3):
+                subsystem[side][k] += f[k]
+    return force, moment, subsystem
+
+
+def _leg_forces(subsystem: dict, contact_force: dict, sin_t, cos_t, n: int):
+    """Joint force of the upper body on each leg (columns) and the screws' axial forces (module notes)."""
+    axis = (0.0, -sin_t, cos_t)  # R e_z
+    columns = {}
+    actuator = {}
+    for side in SIDES:
+        joint = tuple(subsystem[side][k] - contact_force[side][k] for k in range(3))
+        actuator[side] = -_dot(axis, joint)
+        for k, name in enumerate("xyz"):
+            columns[f"joint_{side}_f{name}_N"] = joint[k] + np.zeros(n)
+    return columns, actuator
 
 
 def solve(traj, robot, gravity_m_s2: float = GRAVITY_M_S2) -> pd.DataFrame:
@@ -229,21 +284,7 @@ def solve(traj, robot, gravity_m_s2: float = GRAVITY_M_S2) -> pd.DataFrame:
         ``moment_y_Nm``, ``moment_z_Nm`` about the origin.
     """
     n = len(traj)
-    g = float(gravity_m_s2)
-    force = [np.zeros(n), np.zeros(n), np.zeros(n)]
-    moment = [np.zeros(n), np.zeros(n), np.zeros(n)]
-    subsystem = {side: [np.zeros(n), np.zeros(n), np.zeros(n)] for side in SIDES}
-    for body, (m, r, a, hd) in body_loads(traj, robot).items():
-        f = (m * a[0], m * a[1], m * (a[2] + g))
-        rf = _cross(r, f)
-        for k in range(3):
-            force[k] += f[k]
-            moment[k] += rf[k] + hd[k]
-        side = body.rpartition("_")[2]
-        if side in subsystem:
-            for k in range(3):
-                subsystem[side][k] += f[k]
-
+    force, moment, subsystem = _wrench(traj, robot, float(gravity_m_s2))
     b = float(robot.track_m)
     x_rear = float(robot.rear_contact_x_m)
     cos_t, sin_t = np.cos(traj.roll_rad), np.sin(traj.roll_rad)
@@ -256,18 +297,10 @@ def solve(traj, robot, gravity_m_s2: float = GRAVITY_M_S2) -> pd.DataFrame:
     # Longitudinal: fx_l + fx_r = F_x and y_f (fx_r − fx_l) = M_z.
     fx_diff = moment[2] / y_front
     fx_left, fx_right = 0.5 * (force[0] - fx_diff), 0.5 * (force[0] + fx_diff)
-
-    axis = (0.0, -sin_t, cos_t)  # R e_z
     fy_each = 0.5 * force[1]  # the even split (module notes)
     contact_force = {"left": (fx_left, fy_each, fz_left), "right": (fx_right, fy_each, fz_right)}
-    columns = {}
-    actuator = {}
-    for side in SIDES:
-        joint = tuple(subsystem[side][k] - contact_force[side][k] for k in range(3))
-        actuator[side] = -_dot(axis, joint)
-        for k, name in enumerate("xyz"):
-            columns[f"joint_{side}_f{name}_N"] = joint[k] + np.zeros(n)
-    out = pd.DataFrame(
+    columns, actuator = _leg_forces(subsystem, contact_force, sin_t, cos_t, n)
+    return pd.DataFrame(
         {
             "time_s": traj.time_s,
             "fz_left_N": fz_left,
@@ -294,4 +327,3 @@ def solve(traj, robot, gravity_m_s2: float = GRAVITY_M_S2) -> pd.DataFrame:
             "moment_z_Nm": moment[2],
         }
     )
-    return out

@@ -2,7 +2,7 @@
 
 Model
 -----
-The paper's Fig. 17 robot: five rigid bodies (:data:`~zmp_analysis.model.robot.BODIES`),
+The paper's Fig. 17 robot: five rigid bodies (:data:`~zmp_analysis.model.BODIES`),
 each with the composite mass properties of its parts (``robot.body_mass``) and an
 Euler-parameter node (a Tait–Bryan node has a singularity that a spinning wheel
 reaches within a fraction of a turn):

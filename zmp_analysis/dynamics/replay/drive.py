@@ -174,7 +174,7 @@ def body_starts(traj, drive: dict, start: dict, reference_m: dict, wheel_radius_
         Of :func:`extended_drive`: the strokes and spin rates at index 0, the
         stroke rates and wheel angles there.
     reference_m : dict of str to (3,) float
-        Reference point of each body of :data:`~zmp_analysis.model.robot.BODIES`
+        Reference point of each body of :data:`~zmp_analysis.model.BODIES`
         at nominal stance [m].
     wheel_radius_m, track_m : float
         r and b [m].

@@ -243,7 +243,7 @@ def build_model(
     ----------
     robot : Robot
         Robot description: ``body_mass(body)`` for the bodies of
-        :data:`~zmp_analysis.model.robot.BODIES`; ``wheel_radius_m``, ``track_m``,
+        :data:`~zmp_analysis.model.BODIES`; ``wheel_radius_m``, ``track_m``,
         ``rear_contact_x_m``, ``wheel_hub_m(side)``, ``leg_lower_m`` (the
         ball-screw axes); ``parts`` (with ``body`` and ``mesh``) for graphics.
     traj : Trajectory
