@@ -7,7 +7,7 @@ Usage::
 Measures, on the bundled 12 s, 1 kHz log ``logs/turning_default.csv`` and the
 bundled robot:
 
-1. :func:`zmp_analysis.replay.replay` (exudyn) throughput [samples/s]: median,
+1. :func:`zmp_analysis.dynamics.replay.replay` (exudyn) throughput [samples/s]: median,
    min and max of ``--repeats`` runs, kinematics prepared once outside the
    timing; then the split of one replay into ``build_model``, exudyn's
    ``SolveSystem`` and the result extraction, with Newton iterations per step.
@@ -71,7 +71,7 @@ TURN_SPEED_M_S = 1.0
 TURN_YAW_RATE_RAD_S = 0.6
 ROLL_AMPLITUDE_RAD = 0.02
 ROLL_FREQUENCY_HZ = 0.5
-#: Targets of the performance issue.
+#: Throughput targets [samples/s]: the least to reach and the aim.
 TARGET_EXUDYN_SAMPLES_S = 10_000
 AIM_EXUDYN_SAMPLES_S = 40_000
 TARGET_NE_SAMPLES_S = 1_000_000
