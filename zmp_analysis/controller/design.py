@@ -64,7 +64,6 @@ from __future__ import annotations
 
 import io
 import math
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -634,9 +633,7 @@ _EXPLANATIONS = {
 
 
 def _margin_tables(loop: ct.TransferFunction, intervals, stable: bool):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        gm, pm, _sm, wpc, wgc, _wms = ct.stability_margins(loop, returnall=True)
+    gm, pm, _sm, wpc, wgc, _wms = ct.stability_margins(loop, returnall=True)
     gains, gain_details = [], []
     for g, w in sorted(zip(np.atleast_1d(gm), np.atleast_1d(wpc)), key=lambda gw: gw[1]):
         if not math.isfinite(g) or w <= 0.0:
@@ -725,9 +722,7 @@ def design_report(params: ControllerParameters, plant: PlantParameters | None = 
     cl_poles = np.sort_complex(np.roots(char).astype(complex))
     stable = bool(np.all(cl_poles.real < 0.0))
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        response = ct.nyquist_response(loop, omega_num=4000)
+    response = ct.nyquist_response(loop, omega_num=4000)
     n_cw = int(response.count)
     n_ccw = -n_cw
     z_nyquist = len(ol_rhp) - n_ccw
