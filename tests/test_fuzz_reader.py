@@ -9,7 +9,7 @@ random bytes spliced in); and logs with recorded column names of any unicode rea
 through a random alias map.
 
 The property: ``read_log`` either returns a LogData that obeys every rule of a log
-(README, Log format), or raises LogFormatError with a one-line message that starts with the
+(docs/log_format.md), or raises LogFormatError with a one-line message that starts with the
 file name and, where it gives one, a line of the file on which the problem is (the
 first text of a reported bad cell is on it). Any other exception, a multi-line
 message, a wrong line or an invalid LogData fails.
