@@ -215,3 +215,25 @@ def test_full_length_report_draws_decimated_curves(tmp_path, monkeypatch):
     analysis = analyze(path, solver="newton-euler")
     write_report(analysis, find_events(analysis), tmp_path)
     assert sizes and max(sizes) <= MAX_PLOT_POINTS + 2
+
+
+def test_roll_residual_flag_in_degrees(turning):
+    # A roll_residual flag carries its value in rad; the flag table shows it in
+    # degrees to 3 significant digits like the summary's roll residual row, and
+    # the kind has its own colour. Reference: -0.0123 rad * 180/pi = -0.70474 deg.
+    import dataclasses
+
+    from zmp_analysis.analysis.events import Flag
+    from zmp_analysis.reporting import html as report_html
+    from zmp_analysis.reporting.summary import build_summary
+
+    analysis, events = turning
+    flag = Flag(kind="roll_residual", time_s=1.0, value=-0.0123, message="roll differs", start_s=0.9, end_s=1.1,
+                unit="rad")
+    flagged = dataclasses.replace(events, flags=[flag])
+    dummy = {key: b"\x89PNG" for key in ("zmp", "forces", "roll", "support")}
+    page = report_html.render_report(analysis, flagged, build_summary(analysis, flagged), dummy)
+    assert '<td class="num">-0.705 deg</td>' in page
+    assert " rad</td>" not in page
+    assert re.search(r"\.kind-roll_residual\{color:#[0-9a-f]{6}", page)
+    assert '<span class="kind-roll_residual">roll_residual</span>' in page

@@ -50,7 +50,7 @@ from zmp_analysis.errors import ZmpError, one_line
 from zmp_analysis.analysis.events import FLAG_KINDS, find_events
 from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.analysis.pipeline import AnalysisOptions, analyze
-from zmp_analysis.reporting.html import CSS, esc, mm, num
+from zmp_analysis.reporting.html import mm, num, render
 from zmp_analysis.reporting.report import safe_name, write_report
 from zmp_analysis.model import load_robot
 
@@ -794,49 +794,26 @@ def _summary_csv(outcomes: list[LogOutcome]) -> str:
 
 
 def _index_html(result: BatchResult, options: AnalysisOptions) -> str:
+    """The batch's ``index.html``: one row per log with its flags and key numbers."""
     rows = []
     for o in result.outcomes:
+        if not o.ok:
+            rows.append({"ok": False, "name": o.name, "error": o.error, "path": o.path})
+            continue
         r = o.row()
-        if o.ok:
-            link = f'<a href="{esc(o.report)}">{esc(o.name)}</a>'
-            flags = r["flags"] or 0
-            flag_text = "none" if not flags else ", ".join(
-                f"{r['flags_' + k]} {k}" for k in FLAG_KINDS if r["flags_" + k]
-            )
-            cls = "flagged" if flags else ""
-            rows.append(
-                f'<tr class="{cls}"><td>{link}</td><td>ok</td><td>{esc(flag_text)}</td>'
-                f'<td class="num">{mm(r["zmp_y_min_m"])} … {mm(r["zmp_y_max_m"])}</td>'
-                f'<td class="num">{num(r["steady_zmp_y_max_abs_m"], 1e3, "{:.1f}")}</td>'
-                f'<td class="num">{num(r["max_overshoot_m"], 1e3, "{:.1f}")}</td>'
-                f'<td class="num">{num(r["min_margin_m"], 1e3, "{:.1f}")}</td>'
-                f"<td>{esc(o.path)}</td></tr>"
-            )
-        else:
-            rows.append(
-                f'<tr class="failed"><td>{esc(o.name)}</td><td>failed</td>'
-                f'<td colspan="5">{esc(o.error)}</td><td>{esc(o.path)}</td></tr>'
-            )
-    status = (
-        f'<div class="status {"bad" if result.n_failed else "ok"}">{result.n_total} log(s): {result.n_ok} ok, '
-        f"{result.n_failed} failed, {result.n_flagged} with flags</div>"
+        flags = r["flags"] or 0
+        rows.append({
+            "ok": True, "name": o.name, "report": o.report, "path": o.path, "flagged": bool(flags),
+            "flags": "none" if not flags else ", ".join(f"{r['flags_' + k]} {k}" for k in FLAG_KINDS if r["flags_" + k]),
+            "zmp_range": f"{mm(r['zmp_y_min_m'])} … {mm(r['zmp_y_max_m'])}",
+            "steady": num(r["steady_zmp_y_max_abs_m"], 1e3, "{:.1f}"),
+            "overshoot": num(r["max_overshoot_m"], 1e3, "{:.1f}"),
+            "margin": num(r["min_margin_m"], 1e3, "{:.1f}"),
+        })
+    return render(
+        "batch_index.html.j2", rows=rows, n_failed=result.n_failed,
+        status=(f"{result.n_total} log(s): {result.n_ok} ok, {result.n_failed} failed, "
+                f"{result.n_flagged} with flags"),
+        sub=(f"solver {options.solver} · overshoot flag above {options.overshoot_threshold_m * 1e3:g} mm · "
+             f"margin flag below {options.margin_threshold_m * 1e3:g} mm"),
     )
-    css = CSS + "tr.failed td{background:#fde2e2}"
-    return "\n".join([
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        '<meta name="viewport" content="width=device-width, initial-scale=1">',
-        "<title>ZMP reports</title>",
-        f"<style>{css}</style></head><body>",
-        "<h1>ZMP reports</h1>",
-        f'<p class="sub">solver {esc(options.solver)} · overshoot flag above {options.overshoot_threshold_m * 1e3:g} mm · '
-        f'margin flag below {options.margin_threshold_m * 1e3:g} mm · <a href="summary.csv">summary.csv</a></p>',
-        status,
-        "<table>",
-        "<tr><th>log</th><th>status</th><th>flags</th><th>ZMP y range [mm]</th><th>steady max |ZMP y| [mm]</th>"
-        "<th>max overshoot [mm]</th><th>min margin [mm]</th><th>file</th></tr>",
-        *rows,
-        "</table>",
-        "</body></html>",
-        "",
-    ])

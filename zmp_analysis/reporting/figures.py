@@ -18,19 +18,16 @@ import numpy as np
 
 from zmp_analysis.analysis.events import Events
 from zmp_analysis.dynamics.zmp import contact_points
+from zmp_analysis.reporting.html import FLAG_COLORS
 from zmp_analysis.reporting.report import MAX_PLOT_POINTS, decimate
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["FLAG_COLORS", "fig_forces", "fig_roll", "fig_spectrum", "fig_support", "fig_zmp", "new_figure", "png"]
+__all__ = ["fig_forces", "fig_roll", "fig_spectrum", "fig_support", "fig_zmp", "new_figure", "png"]
 
 _DPI = 100
 _COLORS = {"left": "tab:blue", "right": "tab:red", "rear": "tab:green"}
-
-#: Colour of each flag kind, in the figures and in the report's flag table.
-FLAG_COLORS = {"overshoot": "#c0392b", "steady_band": "#d35400", "margin": "#8e44ad", "lift_off": "#111111",
-               "filtered_content": "#b7950b"}
 
 
 def new_figure(**kwargs) -> Figure:

@@ -1,38 +1,37 @@
-"""HTML of a log's report: ``report.html``, one self-contained page.
+"""HTML pages from the jinja2 templates in ``zmp_analysis/reporting/templates/``.
 
-Inline CSS, figures embedded as ``data:image/png;base64`` URIs, no script and
-no reference to the network, every piece of text from the log HTML-escaped
-(:func:`esc`).
+Three pages share one base template and one stylesheet: ``report.html`` of a
+log (:func:`render_report`), the batch's ``index.html``
+(:mod:`zmp_analysis.reporting.batch`) and ``paper.html``
+(:mod:`zmp_analysis.reporting.paper`). Each is self-contained: inline CSS,
+figures embedded as ``data:image/png;base64`` URIs, no script and no
+reference to the network.
+
+The Python side formats every number into text (:func:`num`, :func:`mm`);
+the templates only lay the text out. Autoescaping is on and every value a
+template prints goes through :func:`esc`, so text from a log can neither add
+markup nor form a link.
 """
 
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import math
 
+import jinja2
+from markupsafe import Markup
+
 from zmp_analysis.analysis.events import Events
 
-__all__ = ["CSS", "esc", "mm", "num", "render_report"]
+__all__ = ["FLAG_COLORS", "esc", "mm", "num", "render", "render_report"]
 
-CSS = """
-body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:1.5em auto;
-max-width:1100px;color:#222;line-height:1.35;padding:0 1em}
-h1{font-size:1.5em;margin-bottom:.2em}h2{font-size:1.15em;margin-top:1.6em;border-bottom:1px solid #ddd}
-.sub{color:#666;margin-top:0}
-.status{display:inline-block;padding:.35em .8em;border-radius:4px;font-weight:600;margin:.4em 0}
-.ok{background:#e3f4e1;color:#1e6b1e}.bad{background:#fbe3e1;color:#9b1c12}
-table{border-collapse:collapse;margin:.5em 0;font-size:.9em}
-th,td{border:1px solid #ddd;padding:.25em .55em;text-align:left;vertical-align:top}
-th{background:#f4f4f4}td.num{text-align:right;font-variant-numeric:tabular-nums}
-tr.flagged td{background:#fff1ef}
-.kind-overshoot{color:#c0392b;font-weight:600}.kind-steady_band{color:#d35400;font-weight:600}.kind-margin{color:#8e44ad;font-weight:600}
-.kind-lift_off{color:#111;font-weight:600}.kind-filtered_content{color:#b7950b;font-weight:600}
-figure{margin:1em 0}figure img{max-width:100%;height:auto;border:1px solid #eee}
-figcaption{color:#555;font-size:.9em}
-code{font-size:.95em}
-"""
+#: Colour of each flag kind: its name in the report's flag table and its marks in the figures.
+FLAG_COLORS = {"overshoot": "#c0392b", "steady_band": "#d35400", "margin": "#8e44ad", "lift_off": "#111111",
+               "filtered_content": "#b7950b", "roll_residual": "#117a65"}
 
+_DEG_PER_RAD = 180 / math.pi
 
 # Unicode bidirectional controls (embeddings, overrides, isolates, marks): in
 # text from a log they could reorder the page's text around them (a value that
@@ -51,19 +50,47 @@ def esc(value) -> str:
     return html.escape(text, quote=True).replace(":", "&#58;")
 
 
+def _escaped(value):
+    """The templates' ``finalize``: every printed value through :func:`esc`
+    (markup the templates build themselves, such as macro output, is kept)."""
+    return value if isinstance(value, Markup) else Markup(esc(value))
+
+
+@functools.cache
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("zmp_analysis.reporting", "templates"),
+        autoescape=True, finalize=_escaped, undefined=jinja2.StrictUndefined,
+        trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
+    )
+    env.globals["flag_colors"] = FLAG_COLORS
+    return env
+
+
+def render(template: str, **context) -> str:
+    """Render one of the package's templates (``"report.html.j2"``, ...) with ``context``."""
+    return _environment().get_template(template).render(**context)
+
+
+# --- numbers as text --------------------------------------------------------
+
+
 def num(x, scale: float = 1.0, fmt: str = "{:.3g}", nan: str = "–") -> str:
+    """``x * scale`` formatted with ``fmt``; ``nan`` for None, NaN and infinities;
+    anything that is not a number as its text."""
     if x is None:
         return nan
     try:
         value = float(x)
     except (TypeError, ValueError):
-        return esc(x)
+        return str(x)
     if not math.isfinite(value):
         return nan
     return fmt.format(value * scale)
 
 
 def mm(x) -> str:
+    """A length in metres as signed millimetres to 0.1 mm."""
     return num(x, 1e3, "{:+.1f}")
 
 
@@ -71,28 +98,57 @@ def _s(x) -> str:
     return num(x, 1.0, "{:.3f}")
 
 
-def _table(header: list[str], rows: list[list[str]], classes: list[str] | None = None, numeric: set | None = None) -> str:
-    numeric = numeric or set()
-    out = ["<table>", "<tr>" + "".join(f"<th>{h}</th>" for h in header) + "</tr>"]
-    for k, row in enumerate(rows):
-        cls = f' class="{classes[k]}"' if classes and classes[k] else ""
-        cells = "".join(f'<td class="num">{c}</td>' if j in numeric else f"<td>{c}</td>" for j, c in enumerate(row))
-        out.append(f"<tr{cls}>{cells}</tr>")
-    out.append("</table>")
-    return "\n".join(out)
+def _deg(x, fmt: str = "{:+.2f}") -> str:
+    return num(x, _DEG_PER_RAD, fmt)
+
+
+# --- report.html --------------------------------------------------------------
 
 
 def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes]) -> str:
-    name = summ["log"]
-    counts = summ["flag_counts"]
-    total = sum(counts.values())
-    if total:
-        status = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
-        status_html = f'<div class="status bad">{total} flag{"s" if total != 1 else ""}: {esc(status)}</div>'
-    else:
-        status_html = '<div class="status ok">No flags</div>'
+    """The page ``report.html`` of one log.
+
+    Parameters
+    ----------
+    analysis : Analysis
+        The analysed log (the page reads everything it shows from ``summ`` and ``events``).
+    events : Events
+        The log's transients, steady windows and flags.
+    summ : dict
+        The log's ``summary.json`` content.
+    figures : dict of str to bytes
+        PNG files by key: ``zmp``, ``forces``, ``roll``, ``support`` and optionally ``spectrum``.
+    """
     params = summ["event_parameters"]
-    key_rows = [
+    return render(
+        "report.html.j2",
+        name=summ["log"],
+        head=(f"{summ['path'] or summ['log']} · solver {summ['solver']} · robot {summ['robot']} · "
+              f"{summ['samples']} samples · {num(summ['duration_s'], 1, '{:.2f}')} s"),
+        status=_status(summ["flag_counts"]),
+        summary_rows=_summary_rows(summ, events),
+        flags=[_flag_row(f) for f in events.flags],
+        figures={key: base64.b64encode(data).decode("ascii") for key, data in figures.items()},
+        cutoff_reason=summ.get("cutoff_reason") or "",
+        transients=_transient_table(events, params),
+        steady=_steady_table(events),
+        metadata=list(summ["metadata"].items()),
+        options=[*summ["options"].items(), *params.items()],
+    )
+
+
+def _status(counts: dict) -> str:
+    """``"3 flags: 2 overshoot, 1 margin"``, or ``""`` without flags."""
+    total = sum(counts.values())
+    if not total:
+        return ""
+    status = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
+    return f"{total} flag{'s' if total != 1 else ''}: {status}"
+
+
+def _summary_rows(summ: dict, events: Events) -> list[list[str]]:
+    params = summ["event_parameters"]
+    return [
         ["ZMP y range", f"{mm(summ['zmp_y_m']['min'])} … {mm(summ['zmp_y_m']['max'])} mm"],
         ["largest |ZMP y| in steady windows", f"{num(summ['steady_zmp_y_max_abs_m'], 1e3, '{:.1f}')} mm"
          f" (steady band ±{params['steady_band_m'] * 1e3:g} mm)"],
@@ -100,113 +156,60 @@ def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes
          f" (flag above {params['overshoot_threshold_m'] * 1e3:g} mm)"],
         ["smallest support margin", f"{num(summ['min_margin_m'], 1e3, '{:.1f}')} mm at t = {_s(summ['min_margin_time_s'])} s"
          f" (flag below {params['margin_threshold_m'] * 1e3:g} mm)"],
-        ["smallest normal force", ", ".join(f"{esc(k)} {num(v, 1, '{:.1f}')} N" for k, v in summ["fz_min_N"].items())],
+        ["smallest normal force", ", ".join(f"{k} {num(v, 1, '{:.1f}')} N" for k, v in summ["fz_min_N"].items())],
         ["samples with lift-off", str(summ["lift_off_samples"])],
         *_filter_rows(summ),
         *_actuator_rows(summ.get("actuators") or {}),
         ["steady windows / transients", f"{len(events.steady_windows)} / {len(events.transients)}"],
     ]
-    flag_rows = [
-        [f'<span class="kind-{esc(f.kind)}">{esc(f.kind)}</span>', _s(f.time_s),
-         num(f.value, 1e3, "{:.1f}") + " mm" if f.unit == "m" else num(f.value, 1, "{:.1f}") + f" {esc(f.unit)}",
-         esc(f.message)]
-        for f in events.flags
+
+
+def _flag_value(value, unit: str) -> str:
+    """A flag's value in the unit the summary uses for its quantity: lengths in
+    mm to 0.1 mm, angles in degrees to 3 significant digits (as the summary's
+    roll residual), anything else to one decimal in its own unit."""
+    if unit == "m":
+        return num(value, 1e3, "{:.1f}") + " mm"
+    if unit == "rad":
+        return _deg(value, "{:.3g}") + " deg"
+    return num(value, 1, "{:.1f}") + f" {unit}"
+
+
+def _flag_row(flag) -> dict:
+    return {"kind": flag.kind, "time": _s(flag.time_s), "value": _flag_value(flag.value, flag.unit),
+            "message": flag.message}
+
+
+def _transient_table(events: Events, params: dict) -> dict:
+    """Header, rows, numeric columns and row classes of the transients table."""
+    rows = [
+        [tr.kind, _s(tr.start_s), _s(tr.demand_end_s), _s(tr.end_s),
+         num(tr.lateral_accel_before_m_s2, 1, "{:+.3f}") + " → " + num(tr.lateral_accel_after_m_s2, 1, "{:+.3f}"),
+         f"{mm(tr.band_low_m)} … {mm(tr.band_high_m)}", _s(tr.peak_time_s), mm(tr.peak_zmp_y_m),
+         num(tr.overshoot_m, 1e3, "{:.1f}"), "yes" if tr.flagged else "no",
+         _deg(tr.roll_initial_rad) + " → " + _deg(tr.roll_final_rad),
+         num(tr.roll_overshoot_pct, 1, "{:.1f}"), _s(tr.roll_peak_time_s), num(tr.roll_settling_time_s, 1, "{:.2f}")]
+        for tr in events.transients
     ]
-    flags_html = (
-        _table(["kind", "time [s]", "value", "message"], flag_rows, numeric={1, 2}) if flag_rows
-        else "<p>None: no transient overshoots the steady band by more than the threshold, "
-             "the ZMP stays inside the steady band in the steady windows, "
-             "the margin stays above its threshold and no wheel lifts off.</p>"
-    )
+    header = ["kind", "start [s]", "demand constant [s]", "end [s]", "v·ω [m/s²]", "steady band [mm]",
+              "peak time [s]", "peak ZMP y [mm]", "overshoot [mm]", "flagged", "roll [deg]", "roll overshoot [%]",
+              "roll peak [s]", f"roll settling ({params['settling_threshold'] * 100:g} %) [s]"]
+    return {"header": header, "rows": rows, "numeric": {1, 2, 3, 6, 7, 8, 11, 12, 13},
+            "classes": ["flagged" if tr.flagged else "" for tr in events.transients]}
 
-    def fig(key: str, caption: str) -> str:
-        data = base64.b64encode(figures[key]).decode("ascii")
-        return (f'<figure><img alt="{esc(caption)}" src="data:image/png;base64,{data}">'
-                f"<figcaption>{caption}</figcaption></figure>")
 
-    tr_rows, tr_classes = [], []
-    for tr in events.transients:
-        tr_rows.append([
-            esc(tr.kind), _s(tr.start_s), _s(tr.demand_end_s), _s(tr.end_s),
-            num(tr.lateral_accel_before_m_s2, 1, "{:+.3f}") + " → " + num(tr.lateral_accel_after_m_s2, 1, "{:+.3f}"),
-            f"{mm(tr.band_low_m)} … {mm(tr.band_high_m)}", _s(tr.peak_time_s), mm(tr.peak_zmp_y_m),
-            num(tr.overshoot_m, 1e3, "{:.1f}"), "yes" if tr.flagged else "no",
-            num(tr.roll_initial_rad, 180 / math.pi, "{:+.2f}") + " → " + num(tr.roll_final_rad, 180 / math.pi, "{:+.2f}"),
-            num(tr.roll_overshoot_pct, 1, "{:.1f}"), _s(tr.roll_peak_time_s), num(tr.roll_settling_time_s, 1, "{:.2f}"),
-        ])
-        tr_classes.append("flagged" if tr.flagged else "")
-    tr_html = _table(
-        ["kind", "start [s]", "demand constant [s]", "end [s]", "v·ω [m/s²]", "steady band [mm]", "peak time [s]",
-         "peak ZMP y [mm]", "overshoot [mm]", "flagged", "roll [deg]", "roll overshoot [%]", "roll peak [s]",
-         f"roll settling ({params['settling_threshold'] * 100:g} %) [s]"],
-        tr_rows, tr_classes, numeric={1, 2, 3, 6, 7, 8, 11, 12, 13},
-    ) if tr_rows else "<p>No transients: the turning demand is constant throughout.</p>"
-    sw_rows = [
+def _steady_table(events: Events) -> dict:
+    """Header, rows and numeric columns of the steady-windows table."""
+    rows = [
         [_s(w.start_s), _s(w.end_s), _s(w.demand_start_s), num(w.lateral_accel_m_s2, 1, "{:+.3f}"),
          f"{mm(w.zmp_y_min_m)} … {mm(w.zmp_y_max_m)}", num(w.zmp_y_max_abs_m, 1e3, "{:.1f}"),
-         num(w.roll_mean_rad, 180 / math.pi, "{:+.2f}"), num(w.min_margin_m, 1e3, "{:.1f}"),
+         _deg(w.roll_mean_rad), num(w.min_margin_m, 1e3, "{:.1f}"),
          num(w.tau_id_mean_Nm, 1, "{:+.2f}"), num(w.tau_logged_mean_Nm, 1, "{:+.2f}")]
         for w in events.steady_windows
     ]
-    sw_html = _table(
-        ["start [s]", "end [s]", "demand constant since [s]", "v·ω [m/s²]", "ZMP y range [mm]", "max |ZMP y| [mm]",
-         "mean roll [deg]", "min margin [mm]", "mean τ_id [N m]", "mean τ logged [N m]"],
-        sw_rows, numeric={0, 1, 2, 3, 5, 6, 7, 8, 9},
-    ) if sw_rows else "<p>No steady windows.</p>"
-    meta = summ["metadata"]
-    meta_html = _table(["key", "value"], [[esc(k), esc(v)] for k, v in meta.items()]) if meta else "<p>No metadata in the log header.</p>"
-    opt_rows = [[esc(k), esc(v)] for k, v in summ["options"].items()]
-    opt_rows += [[esc(k), esc(v)] for k, v in params.items()]
-    head = (
-        f"{esc(summ['path'] or name)} · solver {esc(summ['solver'])} · robot {esc(summ['robot'])} · "
-        f"{summ['samples']} samples · {num(summ['duration_s'], 1, '{:.2f}')} s"
-    )
-    return "\n".join([
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        '<meta name="viewport" content="width=device-width, initial-scale=1">',
-        f"<title>ZMP report: {esc(name)}</title>",
-        f"<style>{CSS}</style></head><body>",
-        f"<h1>ZMP report: {esc(name)}</h1>",
-        f'<p class="sub">{head}</p>',
-        status_html,
-        '<h2 id="summary">Summary</h2>',
-        _table(["quantity", "value"], key_rows),
-        '<h2 id="flags">Flags</h2>',
-        flags_html,
-        '<h2 id="zmp">ZMP trajectory</h2>',
-        fig("zmp", "Lateral ZMP with the steady band (blue), transients (orange), the band of the adjacent steady "
-                   "windows ± the overshoot threshold (dashed) and the flags; below, the turning demand v·ω "
-                   "from the wheel speeds that defines the windows."),
-        '<h2 id="forces">Reaction forces</h2>',
-        fig("forces", "Normal force on each wheel from the floor; below zero the wheel would lift off."),
-        '<h2 id="roll">Roll, posture input and actuators</h2>',
-        fig("roll", "Roll angle of the model (from the strokes) and as logged, the posture input: logged τ and "
-                    "the ball screws' roll moment τ_id of Eq. (1), the strokes, and the screws' axial forces "
-                    "(positive pushing the body up)."),
-        '<h2 id="support">Support polygon</h2>',
-        fig("support", "Top view of the triangle of contact points with the ZMP path and the flagged instants."),
-        *([
-            '<h2 id="filter">Low-pass filter: what it kept and removed</h2>',
-            f"<p>{esc(summ.get('cutoff_reason') or '')}.</p>",
-            fig("spectrum", "Above: amplitude spectrum of the roll that drives the model, with its noise floor and "
-                            "the cutoff. Below: how far each frequency's roll content moves the lateral ZMP "
-                            "(A·(J(2πf)² + hMg)/(Mg)), unfiltered, kept by the filter and removed where it stands "
-                            "above the noise floor, and the logged τ over Mg where the log has τ; a removed "
-                            "content above the dashed threshold raises a filtered_content flag."),
-        ] if "spectrum" in figures else []),
-        '<h2 id="events">Events</h2>',
-        "<h3>Transients</h3>",
-        tr_html,
-        "<h3>Steady windows</h3>",
-        sw_html,
-        '<h2 id="metadata">Log metadata</h2>',
-        meta_html,
-        '<h2 id="options">Options and thresholds</h2>',
-        _table(["name", "value"], opt_rows),
-        "</body></html>",
-        "",
-    ])
+    header = ["start [s]", "end [s]", "demand constant since [s]", "v·ω [m/s²]", "ZMP y range [mm]",
+              "max |ZMP y| [mm]", "mean roll [deg]", "min margin [mm]", "mean τ_id [N m]", "mean τ logged [N m]"]
+    return {"header": header, "rows": rows, "numeric": {0, 1, 2, 3, 5, 6, 7, 8, 9}}
 
 
 def _filter_rows(summ: dict) -> list[list[str]]:
@@ -221,8 +224,8 @@ def _filter_rows(summ: dict) -> list[list[str]]:
         if fc.get("keep_cutoff_hz") is not None:
             removed += f" (kept by a cutoff of {fc['keep_cutoff_hz']:g} Hz)"
     return [
-        ["low-pass cutoff", f"{esc(cutoff)} ({esc(fc.get('method'))})"],
-        ["ZMP movement the filter removed", esc(removed)],
+        ["low-pass cutoff", f"{cutoff} ({fc.get('method')})"],
+        ["ZMP movement the filter removed", removed],
     ]
 
 
@@ -240,5 +243,5 @@ def _actuator_rows(act: dict) -> list[list[str]]:
         rows.append(["τ_id against the logged τ", f"RMS difference {num(act['tau_id_rms_difference_Nm'], 1, '{:.3g}')} N m"
                      f" ({num(act['tau_id_nrms_difference'], 100, '{:.1f}')} % of the logged τ's RMS)"])
     if act.get("roll_residual_max_abs_rad") is not None:
-        rows.append(["roll from the strokes − logged roll", f"up to {num(act['roll_residual_max_abs_rad'], 180 / math.pi, '{:.3g}')} deg"])
+        rows.append(["roll from the strokes − logged roll", f"up to {_deg(act['roll_residual_max_abs_rad'], '{:.3g}')} deg"])
     return rows
