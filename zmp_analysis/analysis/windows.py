@@ -236,7 +236,21 @@ def merge_close_runs(runs: list[tuple[int, int]], t: np.ndarray, gap_s: float) -
 
 
 def steady_stretches(sig: EventSignals, opts: EventOptions) -> list[tuple[int, int]]:
-    """Segment the demand: index ranges ``[i, j)`` in which it is constant for at least ``min_steady_s``."""
+    """Segment the demand: index ranges ``[i, j)`` in which it is constant for at least ``min_steady_s``.
+
+    Parameters
+    ----------
+    sig : EventSignals
+        The demand ``sig.demand`` [m/s^2] over ``sig.t`` [s].
+    opts : EventOptions
+        ``smooth_s``, ``demand_rate_tol_m_s3``, ``demand_level_tol_m_s2`` and
+        ``min_steady_s`` are read.
+
+    Returns
+    -------
+    list of (int, int)
+        Row ranges of constant demand, in order.
+    """
     t, demand, dt = sig.t, sig.demand, sig.dt
     rate = np.gradient(demand, t)
     k = int(round(opts.smooth_s / dt)) if dt > 0 else 0
@@ -301,7 +315,19 @@ def _mean_of(ts: pd.DataFrame, name: str, rows: slice) -> float:
 
 
 def steady_window(ts: pd.DataFrame, sig: EventSignals, start: int, stop: int, demand_start: int) -> SteadyWindow:
-    """The statistics of one steady window (rows ``[start, stop)``)."""
+    """The statistics of one steady window.
+
+    Parameters
+    ----------
+    ts : DataFrame
+        The timeseries (its optional ``tau_id_Nm`` and ``tau_Nm`` are averaged).
+    sig : EventSignals
+        Its columns as arrays.
+    start, stop : int
+        Rows ``[start, stop)`` of the window.
+    demand_start : int
+        Row at which the window's demand became constant.
+    """
     t = sig.t
     sl = slice(start, stop)
     seg_zy, seg_margin = sig.zy[sl], sig.margin[sl]
@@ -368,9 +394,26 @@ def _roll_fields(info: StepInfo) -> dict:
     }
 
 
-def transient(sig: EventSignals, windows, steady: list[SteadyWindow], rows: tuple[int, int, int],
-               opts: EventOptions) -> Transient:
-    """One transient: its band, ZMP peak and overshoot, and the roll's step metrics."""
+def transient(sig: EventSignals, windows: list[tuple[int, int, int]], steady: list[SteadyWindow],
+              rows: tuple[int, int, int], opts: EventOptions) -> Transient:
+    """One transient: its band, ZMP peak and overshoot, and the roll's step metrics.
+
+    Parameters
+    ----------
+    sig : EventSignals
+        The timeseries columns as arrays.
+    windows : list of (start, stop, demand_start)
+        The steady windows' rows, from :func:`tile`.
+    steady : list of SteadyWindow
+        Their statistics, in the same order.
+    rows : (start, demand_end, stop)
+        The transient's rows ``[start, stop)`` and the row at which its
+        demand became constant, from :func:`tile`.
+    opts : EventOptions
+        ``overshoot_threshold_m``, ``straight_tol_m_s2`` and the roll metrics'
+        ``settling_threshold``, ``rise_time_limits`` and ``min_roll_step_rad``
+        are read.
+    """
     start, demand_end, stop = rows
     t = sig.t
     before = next((w for w, (s0, s1, _) in zip(steady, windows) if s1 == start), None)
