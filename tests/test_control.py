@@ -13,6 +13,7 @@ import pytest
 
 from zmp_analysis.cli.app import main as cli_main
 from zmp_analysis.controller import design as zc
+from zmp_analysis.controller.plots import plot_design
 
 PLANT = zc.PlantParameters()  # the paper's J = 12.8, M = 41.5, h = 0.5, g = 9.81
 J, M, H, G = 12.8, 41.5, 0.5, 9.81
@@ -250,7 +251,7 @@ def test_design_command_plant_is_the_bundled_robot(capsys):
 
 def test_plot_design(tmp_path):
     report = zc.design_report(zc.PRESETS["default"], PLANT)
-    paths = zc.plot_design(report, tmp_path / "fig")
+    paths = plot_design(report, tmp_path / "fig")
     assert [p.name for p in paths] == [
         "bode_plant.png",
         "bode_compensator.png",

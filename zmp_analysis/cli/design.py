@@ -53,7 +53,9 @@ def run(argv) -> int:
     """
     args = build_parser().parse_args(argv)
 
-    from zmp_analysis.controller.design import PlantParameters, design_report, plot_design, resolve_controller
+    from zmp_analysis.controller.design import design_report
+    from zmp_analysis.controller.parameters import PlantParameters, resolve_controller
+    from zmp_analysis.controller.plots import plot_design
     from zmp_analysis.model import load_robot
 
     params = resolve_controller(args.preset or "default", args.kc, args.w1_hz, args.w2_hz)

@@ -1,4 +1,5 @@
-"""Roll posture control: plant, compensator and frequency-domain design analysis.
+"""Frequency-domain design analysis of the roll-rate loop: transfer functions,
+closed-loop poles, Nyquist count, margins and the stable gain range.
 
 The linearised roll dynamics of the upper body about the roll axis (paper Eq. 4)
 give the plant from the roll moment ``τ`` [N m] to the roll RATE
@@ -22,30 +23,10 @@ reduces, with ``K = −Kc``, to the single condition::
 
     K > J ω1 + hMg/ω2                                           (stability)
 
-Presets
--------
-``paper``
-    The printed values Kc = −30 N m s/rad, ω1 = 2π·0.5 rad/s, ω2 = 2π·15 rad/s.
-    With the toolkit's signs (README, Conventions) and the nominal plant (J = 12.8 kg m²,
-    M = 41.5 kg, h = 0.5 m) the bound is J ω1 + hMg/ω2 = 42.37 N m s/rad > 30:
-    the closed loop is UNSTABLE (a complex pole pair at about 14.2 ± 11.4j rad/s).
-    It becomes stable only if C is multiplied by more than 1.412. The preset is
-    kept so this can be checked (``zmp-analyze design --preset paper``).
-``default``
-    The paper's compensator shape (ω1 = 2π·0.5 rad/s, ω2 = 2π·15 rad/s) with the
-    gain chosen so that the lower gain margin is one half (−6 dB): Kc =
-    −2 (J ω1 + hMg/ω2) = −84.7, rounded to −85 N m s/rad. Flipping the sign of
-    the printed gain does not help (Kc > 0 violates the bound for every value).
-    A scan of Kc from −50 to −300 showed the trade-off: a larger |Kc| raises
-    the phase and modulus margins but pushes the gain crossover (175 rad/s at
-    −85) and the fastest closed-loop pole (−99 rad/s at −85) higher and slows
-    the slowest pole (≈ −hMg/|Kc|); −85 gives closed-loop poles at about −99
-    and −3.0 ± 2.5j rad/s, a lower gain margin 0.50, no upper gain limit, a
-    phase margin of 61° against lag at 175 rad/s and a modulus margin
-    (min |1 + L|) of 0.79.
-
-The conventional comparison controller is a PD law on the roll angle,
-``τ = Kp (θ_ref − θ) + Kd (θ̇_ref − θ̇)`` with ``Kp > hMg``.
+The parameters (:class:`PlantParameters`, :class:`ControllerParameters`, the
+presets) are defined in :mod:`zmp_analysis.controller.parameters` and are
+importable from here too, so a design analysis needs one import; the figures
+are drawn by :func:`zmp_analysis.controller.plots.plot_design`.
 
 Conventions of the analysis (also stated in the JSON):
 
@@ -62,16 +43,21 @@ Conventions of the analysis (also stated in the JSON):
 
 from __future__ import annotations
 
-import io
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import control as ct
 import numpy as np
 
-from zmp_analysis.io.files import write_atomic
-from zmp_analysis.model import GRAVITY_M_S2
+from zmp_analysis.controller.parameters import (
+    GRAVITY_M_S2,
+    PRESETS,
+    ConventionalParameters,
+    ControllerParameters,
+    PlantParameters,
+    preset,
+    resolve_controller,
+)
 
 __all__ = [
     "GRAVITY_M_S2",
@@ -91,208 +77,7 @@ __all__ = [
     "design_report",
     "stability_verdict",
     "format_design",
-    "plot_design",
 ]
-
-
-_TWO_PI = 2.0 * math.pi
-
-
-@dataclass(frozen=True)
-class PlantParameters:
-    """Parameters of the roll plant (paper Eq. 2 and Eq. 4).
-
-    Parameters
-    ----------
-    roll_inertia_kgm2 : float
-        Roll inertia J of the upper body about the roll axis [kg m²].
-    mass_kg : float
-        Total mass M [kg].
-    com_height_m : float
-        Height h of the centre of mass above the roll axis [m].
-    gravity_m_s2 : float
-        Gravitational acceleration g [m/s²].
-    """
-
-    roll_inertia_kgm2: float = 12.8
-    mass_kg: float = 41.5
-    com_height_m: float = 0.5
-    gravity_m_s2: float = GRAVITY_M_S2
-
-    def __post_init__(self):
-        for name in ("roll_inertia_kgm2", "mass_kg", "com_height_m", "gravity_m_s2"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"plant parameter {name} must be a positive finite number, got {value!r}")
-
-    @classmethod
-    def from_robot(cls, robot) -> "PlantParameters":
-        """Plant of a :class:`zmp_analysis.model.robot.Robot`.
-
-        J is the composite roll inertia about the roll axis, M the total mass and
-        h the composite COM height above the roll axis (``com_height_m −
-        roll_axis_height_m``; the bundled robot has its roll axis on the floor).
-        """
-        axis_m = float(getattr(robot, "roll_axis_height_m", 0.0))
-        return cls(
-            roll_inertia_kgm2=float(robot.roll_inertia_kgm2),
-            mass_kg=float(robot.total_mass_kg),
-            com_height_m=float(robot.com_height_m) - axis_m,
-        )
-
-    @property
-    def gravity_moment_Nm(self) -> float:
-        """Gravity moment coefficient hMg [N m/rad] (roll moment per small roll angle)."""
-        return self.com_height_m * self.mass_kg * self.gravity_m_s2
-
-    @property
-    def unstable_pole_rad_s(self) -> float:
-        """The unstable plant pole √(hMg/J) [rad/s]."""
-        return math.sqrt(self.gravity_moment_Nm / self.roll_inertia_kgm2)
-
-    def as_metadata(self) -> dict[str, str]:
-        """Parameters as ``name_unit -> repr`` strings for a log header."""
-        return {
-            "plant_roll_inertia_kgm2": repr(self.roll_inertia_kgm2),
-            "plant_mass_kg": repr(self.mass_kg),
-            "plant_com_height_m": repr(self.com_height_m),
-            "plant_gravity_m_s2": repr(self.gravity_m_s2),
-        }
-
-
-@dataclass(frozen=True)
-class ControllerParameters:
-    """Parameters of the roll-rate compensator C(s) (paper Eq. 8).
-
-    Parameters
-    ----------
-    kc_Nm_s_rad : float
-        DC gain Kc = C(0) [N m s/rad] (roll moment per roll-rate error).
-    w1_rad_s : float
-        Zero ω1 (C has its zero at s = −ω1) [rad/s], > 0.
-    w2_rad_s : float
-        Unstable pole ω2 (C has its pole at s = +ω2) [rad/s], > 0.
-    """
-
-    kc_Nm_s_rad: float
-    w1_rad_s: float
-    w2_rad_s: float
-
-    def __post_init__(self):
-        if not (isinstance(self.kc_Nm_s_rad, (int, float)) and math.isfinite(self.kc_Nm_s_rad)):
-            raise ValueError(f"compensator gain kc must be a finite number, got {self.kc_Nm_s_rad!r}")
-        if self.kc_Nm_s_rad == 0:
-            raise ValueError("compensator gain kc must be non-zero")
-        for name in ("w1_rad_s", "w2_rad_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"compensator {name[:2]} must be a positive finite frequency, got {value!r} rad/s")
-
-    @classmethod
-    def from_hz(cls, kc: float, w1_hz: float, w2_hz: float) -> "ControllerParameters":
-        """Build from Kc [N m s/rad] and the corner frequencies in [Hz] (ω = 2π f)."""
-        for name, value in (("w1_hz", w1_hz), ("w2_hz", w2_hz)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"compensator {name} must be a positive finite frequency, got {value!r} Hz")
-        return cls(kc_Nm_s_rad=float(kc), w1_rad_s=_TWO_PI * float(w1_hz), w2_rad_s=_TWO_PI * float(w2_hz))
-
-    @property
-    def w1_hz(self) -> float:
-        """ω1/2π [Hz]."""
-        return self.w1_rad_s / _TWO_PI
-
-    @property
-    def w2_hz(self) -> float:
-        """ω2/2π [Hz]."""
-        return self.w2_rad_s / _TWO_PI
-
-    def as_metadata(self) -> dict[str, str]:
-        """Parameters as ``name_unit -> repr`` strings for a log header."""
-        return {
-            "kc_Nm_s_rad": repr(self.kc_Nm_s_rad),
-            "w1_rad_s": repr(self.w1_rad_s),
-            "w2_rad_s": repr(self.w2_rad_s),
-            "w1_hz": f"{self.w1_hz:.12g}",
-            "w2_hz": f"{self.w2_hz:.12g}",
-        }
-
-
-@dataclass(frozen=True)
-class ConventionalParameters:
-    """PD roll-angle controller ``τ = Kp (θ_ref − θ) + Kd (θ̇_ref − θ̇)``.
-
-    Parameters
-    ----------
-    kp_Nm_rad : float
-        Angle gain Kp [N m/rad]; must exceed hMg for stability.
-    kd_Nm_s_rad : float
-        Rate gain Kd [N m s/rad], > 0.
-    """
-
-    kp_Nm_rad: float
-    kd_Nm_s_rad: float
-
-    def __post_init__(self):
-        for name in ("kp_Nm_rad", "kd_Nm_s_rad"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"conventional controller {name} must be a finite number, got {value!r}")
-
-    @classmethod
-    def design(
-        cls, plant: PlantParameters, natural_frequency_hz: float = 2.0, damping_ratio: float = 0.7
-    ) -> "ConventionalParameters":
-        """Place the closed-loop poles of ``J s² + Kd s + (Kp − hMg)``.
-
-        Parameters
-        ----------
-        plant : PlantParameters
-        natural_frequency_hz : float
-            Closed-loop natural frequency [Hz] (default 2 Hz).
-        damping_ratio : float
-            Closed-loop damping ratio [-] (default 0.7).
-
-        Notes
-        -----
-        ``Kp = hMg + J ωn²`` and ``Kd = 2 ζ ωn J`` with ``ωn = 2π f``. The default
-        gives Kp ≈ 2225 N m/rad, Kd ≈ 225 N m s/rad for the nominal plant.
-        """
-        wn = _TWO_PI * natural_frequency_hz
-        return cls(
-            kp_Nm_rad=plant.gravity_moment_Nm + plant.roll_inertia_kgm2 * wn * wn,
-            kd_Nm_s_rad=2.0 * damping_ratio * wn * plant.roll_inertia_kgm2,
-        )
-
-    def as_metadata(self) -> dict[str, str]:
-        """Parameters as ``name_unit -> repr`` strings for a log header."""
-        return {"kp_Nm_rad": repr(self.kp_Nm_rad), "kd_Nm_s_rad": repr(self.kd_Nm_s_rad)}
-
-
-PRESETS: dict[str, ControllerParameters] = {
-    "paper": ControllerParameters(kc_Nm_s_rad=-30.0, w1_rad_s=_TWO_PI * 0.5, w2_rad_s=_TWO_PI * 15.0),
-    "default": ControllerParameters(kc_Nm_s_rad=-85.0, w1_rad_s=_TWO_PI * 0.5, w2_rad_s=_TWO_PI * 15.0),
-}
-"""Named compensator parameter sets (see the module docstring for how each was chosen)."""
-
-
-def preset(name: str) -> ControllerParameters:
-    """The compensator preset ``name`` (``"paper"`` or ``"default"``)."""
-    try:
-        return PRESETS[name]
-    except KeyError:
-        raise ValueError(f"unknown controller preset {name!r}; expected one of: {', '.join(PRESETS)}") from None
-
-
-def resolve_controller(
-    preset_name: str = "default", kc: float | None = None, w1_hz: float | None = None, w2_hz: float | None = None
-) -> ControllerParameters:
-    """Compensator from a preset with any of Kc [N m s/rad], ω1 [Hz], ω2 [Hz] overridden."""
-    base = preset(preset_name)
-    return ControllerParameters.from_hz(
-        base.kc_Nm_s_rad if kc is None else kc,
-        base.w1_hz if w1_hz is None else w1_hz,
-        base.w2_hz if w2_hz is None else w2_hz,
-    )
 
 
 # ---------------------------------------------------------------------------
@@ -632,8 +417,8 @@ _EXPLANATIONS = {
 }
 
 
-def _margin_tables(loop: ct.TransferFunction, intervals, stable: bool):
-    gm, pm, _sm, wpc, wgc, _wms = ct.stability_margins(loop, returnall=True)
+def _gain_margin_rows(gm, wpc, intervals, stable: bool) -> tuple[list[float], list[dict]]:
+    """Gain margins [-] and their table rows from python-control's phase crossovers ``gm`` at ``wpc`` [rad/s]."""
     gains, gain_details = [], []
     for g, w in sorted(zip(np.atleast_1d(gm), np.atleast_1d(wpc)), key=lambda gw: gw[1]):
         if not math.isfinite(g) or w <= 0.0:
@@ -668,6 +453,12 @@ def _margin_tables(loop: ct.TransferFunction, intervals, stable: bool):
                 "meaning": meaning,
             }
         )
+    return gains, gain_details
+
+
+def _phase_margin_rows(pm, wgc, stable: bool) -> tuple[list[float], list[dict], float | None]:
+    """Phase margins [deg], their table rows and the delay margin [s] (None if unstable)
+    from python-control's gain crossovers ``pm`` at ``wgc`` [rad/s]."""
     phases, phase_details, delays = [], [], []
     for p, w in sorted(zip(np.atleast_1d(pm), np.atleast_1d(wgc)), key=lambda pw: pw[1]):
         if not math.isfinite(p) or w <= 0.0:
@@ -686,7 +477,38 @@ def _margin_tables(loop: ct.TransferFunction, intervals, stable: bool):
             {"value_deg": p, "frequency_rad_s": float(w), "lag_to_instability_deg": lag, "meaning": meaning}
         )
     delay = min(delays) if (stable and delays) else None
-    return gains, gain_details, phases, phase_details, delay
+    return phases, phase_details, delay
+
+
+def _chosen_gain_range(intervals) -> tuple[float, float] | None:
+    """The stable interval of k containing 1, else the nearest one with k > 0 (cut at 0), else None."""
+    chosen = None
+    for lo, hi in intervals:
+        if lo < 1.0 < hi:
+            chosen = (lo, hi)
+    if chosen is None:
+        positive = [(lo, hi) for lo, hi in intervals if hi > 0]
+        if positive:
+            chosen = min(positive, key=lambda iv: min(abs(iv[0] - 1.0), abs(iv[1] - 1.0)))
+            chosen = (max(chosen[0], 0.0), chosen[1])
+    return chosen
+
+
+def _frequency_metrics(loop: ct.TransferFunction) -> dict:
+    """Modulus margin and the peak of |τ/τ_dis| = |−L/(1+L)| on the report's frequency grid."""
+    omega = np.logspace(-2, 4, 3000)
+    lj = loop(1j * omega)
+    dist = np.abs(1.0 + lj)
+    i_ms = int(np.argmin(dist))
+    t_dis = np.abs(-lj / (1.0 + lj))
+    i_pk = int(np.argmax(t_dis))
+    return {
+        "modulus_margin": float(dist[i_ms]),
+        "modulus_margin_frequency_rad_s": float(omega[i_ms]),
+        "tau_over_taudis_peak": float(t_dis[i_pk]),
+        "tau_over_taudis_peak_frequency_rad_s": float(omega[i_pk]),
+        "frequency_rad_s": omega,
+    }
 
 
 def design_report(params: ControllerParameters, plant: PlantParameters | None = None) -> DesignReport:
@@ -714,38 +536,20 @@ def design_report(params: ControllerParameters, plant: PlantParameters | None = 
     margins from :func:`control.stability_margins` with ``returnall=True``.
     """
     plant = plant or PlantParameters()
-    p_tf, c_tf = plant_tf(plant), compensator_tf(params)
-    loop = p_tf * c_tf
+    loop = plant_tf(plant) * compensator_tf(params)
     ol_poles = np.sort_complex(np.asarray(loop.poles(), dtype=complex))
     ol_rhp = ol_poles[ol_poles.real > 0]
     char = characteristic_polynomial(params, plant)
     cl_poles = np.sort_complex(np.roots(char).astype(complex))
     stable = bool(np.all(cl_poles.real < 0.0))
 
-    response = ct.nyquist_response(loop, omega_num=4000)
-    n_cw = int(response.count)
+    n_cw = int(ct.nyquist_response(loop, omega_num=4000).count)
     n_ccw = -n_cw
-    z_nyquist = len(ol_rhp) - n_ccw
 
     intervals = stable_gain_intervals(params, plant)
-    chosen = None
-    for lo, hi in intervals:
-        if lo < 1.0 < hi:
-            chosen = (lo, hi)
-    if chosen is None:
-        positive = [(lo, hi) for lo, hi in intervals if hi > 0]
-        if positive:
-            chosen = min(positive, key=lambda iv: min(abs(iv[0] - 1.0), abs(iv[1] - 1.0)))
-            chosen = (max(chosen[0], 0.0), chosen[1])
-
-    gains, gain_details, phases, phase_details, delay = _margin_tables(loop, intervals, stable)
-
-    omega = np.logspace(-2, 4, 3000)
-    lj = loop(1j * omega)
-    dist = np.abs(1.0 + lj)
-    i_ms = int(np.argmin(dist))
-    t_dis = np.abs(-lj / (1.0 + lj))
-    i_pk = int(np.argmax(t_dis))
+    gm, pm, _sm, wpc, wgc, _wms = ct.stability_margins(loop, returnall=True)
+    gains, gain_details = _gain_margin_rows(gm, wpc, intervals, stable)
+    phases, phase_details, delay = _phase_margin_rows(pm, wgc, stable)
     tau_dc = float(-np.polyval(_loop_polys(params, plant)[0], 0.0) / np.polyval(char, 0.0))
 
     return DesignReport(
@@ -758,20 +562,16 @@ def design_report(params: ControllerParameters, plant: PlantParameters | None = 
         stable=stable,
         encirclements_ccw=n_ccw,
         encirclements_cw_python_control=n_cw,
-        nyquist_rhp_closed_loop_poles=z_nyquist,
+        nyquist_rhp_closed_loop_poles=len(ol_rhp) - n_ccw,
         gain_margins=gains,
         gain_margin_details=gain_details,
         phase_margins_deg=phases,
         phase_margin_details=phase_details,
         delay_margin_s=delay,
-        modulus_margin=float(dist[i_ms]),
-        modulus_margin_frequency_rad_s=float(omega[i_ms]),
-        stable_gain_range=chosen,
+        stable_gain_range=_chosen_gain_range(intervals),
         stable_gain_intervals=intervals,
         tau_over_taudis_dc=tau_dc + 0.0,
-        tau_over_taudis_peak=float(t_dis[i_pk]),
-        tau_over_taudis_peak_frequency_rad_s=float(omega[i_pk]),
-        frequency_rad_s=omega,
+        **_frequency_metrics(loop),
     )
 
 
@@ -825,100 +625,3 @@ def format_design(report: DesignReport) -> str:
         f"{report.tau_over_taudis_peak_frequency_rad_s:.4g} rad/s",
     ]
     return "\n".join(lines)
-
-
-# ---------------------------------------------------------------------------
-# figures
-
-
-def _save_figure(fig, path: Path) -> Path:
-    """Write a matplotlib figure atomically (temporary file, then rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110)
-    return write_atomic(path, buffer.getvalue())
-
-
-def _bode_figure(sys: ct.TransferFunction, omega: np.ndarray, title: str, unit: str):
-    from matplotlib.figure import Figure
-
-    resp = sys(1j * omega)
-    fig = Figure(figsize=(6.4, 5.0), layout="constrained")
-    ax_mag, ax_ph = fig.subplots(2, 1, sharex=True)
-    f_hz = omega / _TWO_PI
-    ax_mag.semilogx(f_hz, 20.0 * np.log10(np.abs(resp)))
-    ax_mag.set_ylabel(f"gain [dB re 1 {unit}]")
-    ax_mag.set_title(title)
-    ax_mag.grid(True, which="both", alpha=0.4)
-    ax_ph.semilogx(f_hz, np.degrees(np.unwrap(np.angle(resp))))
-    ax_ph.set_ylabel("phase [deg]")
-    ax_ph.set_xlabel("frequency [Hz]")
-    ax_ph.grid(True, which="both", alpha=0.4)
-    return fig
-
-
-def plot_design(report: DesignReport, out_dir) -> list[Path]:
-    """Figures like the paper's Figs. 7–10 as PNG files in ``out_dir``.
-
-    Returns
-    -------
-    list of Path
-        ``bode_plant.png`` (P), ``bode_compensator.png`` (C),
-        ``nyquist_loop.png`` (P·C with −1 marked) and ``tau_over_taudis.png``
-        (gain of −PC/(1+PC)).
-    """
-    from matplotlib.figure import Figure
-
-    out = Path(out_dir)
-    omega = report.frequency_rad_s
-    p_tf, c_tf = plant_tf(report.plant), compensator_tf(report.controller)
-    loop = p_tf * c_tf
-    paths = []
-    fig = _bode_figure(p_tf, omega, "Plant P(s) = s/(J s² − hMg)  (roll rate / roll moment)", "rad/(N m s)")
-    paths.append(_save_figure(fig, out / "bode_plant.png"))
-    c = report.controller
-    fig = _bode_figure(
-        c_tf,
-        omega,
-        f"Compensator C(s), Kc = {c.kc_Nm_s_rad:.4g}, ω1 = 2π·{c.w1_hz:.3g}, ω2 = 2π·{c.w2_hz:.3g}",
-        "N m s/rad",
-    )
-    paths.append(_save_figure(fig, out / "bode_compensator.png"))
-
-    w_nyq = np.logspace(-3, 5, 4000)
-    lj = loop(1j * w_nyq)
-    fig = Figure(figsize=(6.0, 6.0), layout="constrained")
-    ax = fig.subplots()
-    ax.plot(lj.real, lj.imag, color="C0", label="ω > 0")
-    ax.plot(lj.real, -lj.imag, color="C0", linestyle="--", label="ω < 0")
-    mid = len(w_nyq) // 2
-    ax.annotate(
-        "",
-        xy=(lj.real[mid + 5], lj.imag[mid + 5]),
-        xytext=(lj.real[mid], lj.imag[mid]),
-        arrowprops={"arrowstyle": "->", "color": "C0"},
-    )
-    ax.plot([-1.0], [0.0], "r+", markersize=14, mew=2, label="−1")
-    ax.set_xlabel("Re L(jω)")
-    ax.set_ylabel("Im L(jω)")
-    ax.set_title(
-        f"Nyquist of P·C: N_ccw = {report.encirclements_ccw}, P = {len(report.open_loop_rhp_poles)} "
-        f"→ {report.verdict.split(' (')[0]}"
-    )
-    ax.axhline(0.0, color="0.6", lw=0.8)
-    ax.axvline(0.0, color="0.6", lw=0.8)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.4)
-    ax.legend(loc="best")
-    paths.append(_save_figure(fig, out / "nyquist_loop.png"))
-
-    lj = loop(1j * omega)
-    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
-    ax = fig.subplots()
-    ax.semilogx(omega / _TWO_PI, 20.0 * np.log10(np.abs(-lj / (1.0 + lj))))
-    ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("|τ/τ_dis| [dB]")
-    ax.set_title("Actuator input per disturbance moment, −PC/(1+PC)")
-    ax.grid(True, which="both", alpha=0.4)
-    paths.append(_save_figure(fig, out / "tau_over_taudis.png"))
-    return paths
