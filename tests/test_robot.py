@@ -261,6 +261,25 @@ def test_load_robot_default_is_bundled_pr1():
     assert robot.path.resolve() == PR1_TOML.resolve()
 
 
+def test_an_installed_package_carries_the_bundled_robot():
+    # load_robot() finds the bundled robot only as package data (importlib.resources),
+    # so a wheel must carry robot.toml and every mesh it names. The reference is
+    # pyproject.toml's own mapping and globs, matched here against the files the
+    # description names (an editable install reads cad/pr1 itself and would not notice).
+    import fnmatch
+    import tomllib
+
+    setuptools = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert "zmp_analysis.cad_pr1" in setuptools["packages"]
+    assert setuptools["package-dir"]["zmp_analysis.cad_pr1"] == "cad/pr1"
+    assert (PR1_DIR / "__init__.py").is_file()  # a regular package: importlib.resources finds it
+    globs = setuptools["package-data"]["zmp_analysis.cad_pr1"]
+    names = ["robot.toml", *(p.mesh_file.name for p in load_robot(PR1_TOML).parts)]
+    for name in names:
+        assert (PR1_DIR / name).is_file(), name
+        assert any(fnmatch.fnmatch(name, g) for g in globs), (name, globs)
+
+
 # ---------------------------------------------------------------------------
 # actuator stroke geometry
 # ---------------------------------------------------------------------------
