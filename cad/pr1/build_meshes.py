@@ -13,9 +13,9 @@ binary STL under the part's ``mesh`` name, so that the committed meshes and the
 dimensions in the description cannot drift apart.
 
 The primitives are written out here rather than taken from ``trimesh.creation``:
-its box and cylinder split the faces along other diagonals and order vertices
-and faces differently, so the bundled STL files would change (the mass
-properties too, in the last float32 bits), and it has no open-top shell.
+its box and its cylinder's sides split the rectangles along the other diagonal,
+and it orders vertices and faces differently, so the bundled STL files would
+change; it has no open-top shell.
 
 ``--calibrate`` solves the three free parameters named in the ``[calibration]``
 table of robot.toml (the masses of two parts and the height of one of them) so
