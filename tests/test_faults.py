@@ -1,10 +1,15 @@
-"""Faults: failing logs, dying workers, killed runs, and reruns (issue 7).
+"""Faults: failing logs, dying workers, killed runs, and reruns.
 
 Workers are killed through real mechanisms only: ``batch.process_log``
 monkeypatched in this process and inherited by 'fork' workers, or a
 ``sitecustomize`` module on PYTHONPATH of a real ``zmp-analyze`` run. Runs
 are killed with SIGKILL, from outside (the whole process group) or by the
 process itself at a chosen file-system call.
+
+The sweeps that kill a real report write at every step and the runs of the
+real command that are killed are marked ``slow``; the default run keeps a
+quick case of each behaviour (a worker killed by SIGKILL, a directory swap and
+a file write killed at every step, leftovers of a dead writer).
 """
 
 import csv
@@ -28,7 +33,7 @@ from PIL import Image
 
 from zmp_analysis.io import files as _files
 from zmp_analysis.reporting import batch, figures, report
-from zmp_analysis.io.files import TEMP_PATTERN, clean_stale, write_atomic
+from zmp_analysis.io.files import TEMP_PATTERN, atomic_dir, clean_stale, write_atomic
 from zmp_analysis.reporting.batch import run_batch
 from zmp_analysis.cli.app import main
 from zmp_analysis.analysis.events import find_events
@@ -186,6 +191,7 @@ def _dying_process_log(victims: dict):
     return process_log
 
 
+@pytest.mark.slow
 def test_dying_workers_do_not_take_the_batch_down(mixed_dir, tmp_path, monkeypatch):
     # Fails if the death of a pool worker loses the other logs (a broken
     # ProcessPoolExecutor fails every unfinished future), if an innocent log
@@ -214,11 +220,18 @@ def test_dying_workers_do_not_take_the_batch_down(mixed_dir, tmp_path, monkeypat
 
 def test_all_workers_dying_still_ends(logs_dir, tmp_path, monkeypatch):
     # Fails if the rerun scheme loops or loses a log when every log kills its
-    # worker (each round must settle at least one log).
-    monkeypatch.setattr(batch, "process_log", _dying_process_log({n: "exit" for n in GOOD}))
+    # worker (each round must settle at least one log), or if a log is not
+    # listed with how its worker died: an exit code, or SIGKILL. (The quick
+    # case of test_dying_workers_do_not_take_the_batch_down: no log completes,
+    # so no report is rendered.)
+    victims = {"a_turn": "kill", "b_push": "exit", "c_turn": "exit", "d_push": "kill"}
+    monkeypatch.setattr(batch, "process_log", _dying_process_log(victims))
     result = run_batch(logs_dir, tmp_path, OPTIONS, jobs=2, progress=False, mp_context=FORK)
     assert [o.name for o in result.failed] == list(GOOD)
-    assert all("exit code 3" in o.error for o in result.failed)
+    for o in result.failed:
+        how = "killed by signal SIGKILL" if victims[o.name] == "kill" else "exit code 3"
+        assert o.error == f"worker process died while analysing this log ({how})", o.error
+        assert o.error_type == "WorkerDied"
 
 
 SITECUSTOMIZE = '''
@@ -239,6 +252,7 @@ if _victim:
 '''
 
 
+@pytest.mark.slow
 def test_sigkilled_worker_in_real_cli_batch(logs_dir, tmp_path):
     # Fails if `zmp-analyze batch --jobs 2` loses other logs when the worker
     # writing one report is SIGKILLed, does not exit 1, does not name the
@@ -359,6 +373,63 @@ def two_versions(tmp_path_factory):
     return analysis, events_old, events_new, refs, cache
 
 
+def _swap_check(out: Path, name: str, old_tree: dict, new_tree: dict, exchange: bool):
+    """The check after each kill of a sweep that replaces ``out/name``: the
+    entry is old or new, whole; leftovers are temporaries that clean_stale
+    clears (with the fallback of two renames, the old one may be aside)."""
+
+    def check(completed):
+        names = [p.name for p in out.iterdir() if not p.name.startswith(".")]
+        if not names:
+            # Only between the two renames of the fallback: the old report is aside.
+            assert not exchange
+            (aside,) = [p for p in out.iterdir() if TEMP_PATTERN.match(p.name)["kind"] == "old"]
+            assert _tree(aside) == old_tree
+        else:
+            state = _check_out(out, {name: old_tree}, {name: new_tree})
+        clean_stale(out)
+        assert _hidden(out) == []
+        after = _check_out(out, {name: old_tree}, {name: new_tree})[name]
+        if names:
+            assert after == state[name]
+        if completed:
+            assert after == "new"
+        return after if names else "aside"
+
+    return check
+
+
+@pytest.mark.parametrize("exchange", [
+    pytest.param(True, id="renameat2-exchange"),
+    pytest.param(False, id="two-renames", marks=pytest.mark.slow),  # the fallback where renameat2 is missing
+])
+def test_directory_swap_killed_at_every_step(tmp_path, exchange):
+    # The quick case of test_report_killed_at_every_write_step: the same atomic
+    # directory swap with small files in place of a rendered report. Fails if
+    # SIGKILL at some file-system call leaves a report directory that is
+    # incomplete or mixes old and new files, a leftover that is not under a
+    # temporary name, or leftovers clean_stale cannot clear.
+    old_tree = {n: f"old {n}\n".encode() for n in REPORT_FILES}
+    new_tree = {n: f"new {n}\n".encode() for n in REPORT_FILES}
+    out = tmp_path / "out"
+
+    def prepare():
+        shutil.rmtree(out, ignore_errors=True)
+        (out / "a_turn").mkdir(parents=True)
+        for n, data in old_tree.items():
+            (out / "a_turn" / n).write_bytes(data)
+
+    def action():
+        with atomic_dir(out / "a_turn") as tmp:
+            for n, data in new_tree.items():
+                report.write_synced(tmp / n, data)
+
+    states = _sweep_kills(prepare, action, _swap_check(out, "a_turn", old_tree, new_tree, exchange), exchange)
+    assert len(states) > len(REPORT_FILES) and states[0] == "old" and states[-1] == "new"
+    assert ("aside" in states) == (not exchange)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("exchange", [True, False], ids=["renameat2-exchange", "two-renames"])
 def test_report_killed_at_every_write_step(two_versions, tmp_path, monkeypatch, exchange):
     # Fails if SIGKILL at some step of write_report leaves a report directory
@@ -378,25 +449,7 @@ def test_report_killed_at_every_write_step(two_versions, tmp_path, monkeypatch, 
     def action():
         write_report(analysis, events_new, out)
 
-    def check(completed):
-        names = [p.name for p in out.iterdir() if not p.name.startswith(".")]
-        if not names:
-            # Only between the two renames of the fallback: the old report is aside.
-            assert not exchange
-            (aside,) = [p for p in out.iterdir() if TEMP_PATTERN.match(p.name)["kind"] == "old"]
-            assert _tree(aside) == old_tree
-        else:
-            state = _check_out(out, {"a_turn": old_tree}, {"a_turn": new_tree})
-        clean_stale(out)
-        assert _hidden(out) == []
-        after = _check_out(out, {"a_turn": old_tree}, {"a_turn": new_tree})["a_turn"]
-        if names:
-            assert after == state["a_turn"]
-        if completed:
-            assert after == "new"
-        return after if names else "aside"
-
-    states = _sweep_kills(prepare, action, check, exchange)
+    states = _sweep_kills(prepare, action, _swap_check(out, "a_turn", old_tree, new_tree, exchange), exchange)
     assert len(states) > 20 and states[0] == "old" and states[-1] == "new"
     assert ("aside" in states) == (not exchange)
     assert states.index("new") > states.index("old")
@@ -535,23 +588,32 @@ def _first_report_is_new(new: dict, name: str):
     return moment
 
 
+def _cli_run(cmd, out: Path, *extra) -> None:
+    env = {**os.environ, "PYTHONHASHSEED": "1"}
+    proc = subprocess.run([*cmd, *extra, "--out", str(out)], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+
+
 @pytest.fixture(scope="module")
-def cli_versions(logs_dir, tmp_path_factory):
-    """`zmp-analyze` on two logs with the default threshold (new) and with
-    another (old) in fresh processes, and the new one again in this process
-    (another process, another hash seed)."""
+def cli_reruns(logs_dir, tmp_path_factory):
+    """`zmp-analyze` on two logs in a fresh process (new), and the same again
+    in this process (another process, another hash seed)."""
     logs = [str(logs_dir / f"{n}.csv") for n in ("a_turn", "b_push")]
     cmd = [*cli_command(), *logs, "--solver", "newton-euler"]
     base = tmp_path_factory.mktemp("cli_versions")
-    runs = {label: base / label for label in ("old", "new", "again")}
-    for label, extra in (("old", ["--overshoot-threshold-m", "1.0"]), ("new", [])):
-        env = {**os.environ, "PYTHONHASHSEED": "1"}
-        proc = subprocess.run([*cmd, *extra, "--out", str(runs[label])], env=env, capture_output=True, text=True,
-                              timeout=300)
-        assert proc.returncode == 0, proc.stderr
+    runs = {label: base / label for label in ("new", "again")}
+    _cli_run(cmd, runs["new"])
     assert main([*logs, "--solver", "newton-euler", "--out", str(runs["again"])]) == 0
-    return {"cmd": cmd, "names": ("a_turn", "b_push"), "runs": runs,
-            "old": _snapshot(runs["old"]), "new": _snapshot(runs["new"])}
+    return {"cmd": cmd, "names": ("a_turn", "b_push"), "runs": runs}
+
+
+@pytest.fixture(scope="module")
+def cli_versions(cli_reruns):
+    """As ``cli_reruns``, plus a run with another threshold (old), and the
+    snapshots of old and new."""
+    runs = {**cli_reruns["runs"], "old": cli_reruns["runs"]["new"].with_name("old")}
+    _cli_run(cli_reruns["cmd"], runs["old"], "--overshoot-threshold-m", "1.0")
+    return {**cli_reruns, "runs": runs, "old": _snapshot(runs["old"]), "new": _snapshot(runs["new"])}
 
 
 def _check_killed_cli(cli_versions, tmp_path, moments, capsys):
@@ -572,6 +634,7 @@ def _check_killed_cli(cli_versions, tmp_path, moments, capsys):
     return seen
 
 
+@pytest.mark.slow
 def test_cli_killed_mid_write(cli_versions, tmp_path, capsys):
     # Fails if a `zmp-analyze` run SIGKILLed while it writes leaves a report
     # directory that is incomplete or mixes the old and new report, or
@@ -671,12 +734,12 @@ def _check_no_run_environment(d: Path, out: Path) -> None:
     assert socket.gethostname() not in summ and str(out) not in summ
 
 
-def test_rerun_is_byte_identical_newton_euler(cli_versions, capsys):
+def test_rerun_is_byte_identical_newton_euler(cli_reruns, capsys):
     # Fails if timeseries.csv or summary.json of the same command on the same
     # input differ between two processes (wall times, host names, the output
     # directory, or hash-seed dependent ordering in them).
-    a, b = cli_versions["runs"]["new"], cli_versions["runs"]["again"]
-    for name in cli_versions["names"]:
+    a, b = cli_reruns["runs"]["new"], cli_reruns["runs"]["again"]
+    for name in cli_reruns["names"]:
         for f in ("timeseries.csv", "summary.json"):
             assert (a / name / f).read_bytes() == (b / name / f).read_bytes(), (name, f)
         _check_no_run_environment(a / name, a)
