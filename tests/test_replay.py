@@ -731,7 +731,7 @@ def test_parallel_parts_follow_the_documented_rule():
     # The rule by hand: min(jobs, n // 2000) parts of nearly equal length,
     # each replayed from 100 samples (MID_LOG_WARMUP_STEPS) before the first
     # sample it keeps; one part means the plain replay in this process.
-    Part = replay.Part
+    Part = replay.ReplayPart
     assert replay.MIN_SAMPLES_PER_PART == 2000 and replay.MID_LOG_WARMUP_STEPS == 100
     assert replay.plan_parts(6000, 3) == [Part(0, 0, 2000), Part(1900, 2000, 4000), Part(3900, 4000, 6000)]
     assert replay.plan_parts(5000, 8) == [Part(0, 0, 2500), Part(2400, 2500, 5000)]

@@ -26,7 +26,7 @@ reaction forces are computed"); what accuracy it reaches: ``docs/accuracy.md``.
 """
 
 from zmp_analysis.dynamics.replay.model import ReplayModel, build_model
-from zmp_analysis.dynamics.replay.parallel import Part, plan_parts, replay_parallel
+from zmp_analysis.dynamics.replay.parallel import ReplayPart, plan_parts, replay_parallel
 from zmp_analysis.dynamics.replay.run import replay
 from zmp_analysis.dynamics.replay.settings import (
     MID_LOG_WARMUP_STEPS,
@@ -44,6 +44,6 @@ __all__ = [
     "build_model",
     "replay",
     "replay_parallel",
-    "Part",
+    "ReplayPart",
     "plan_parts",
 ]

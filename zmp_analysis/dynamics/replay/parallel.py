@@ -14,14 +14,14 @@ from zmp_analysis.dynamics.replay.run import replay
 from zmp_analysis.dynamics.replay.settings import MID_LOG_WARMUP_STEPS, MIN_SAMPLES_PER_PART, ReplaySettings
 from zmp_analysis.io.files import forking, init_worker, raise_if_interrupted, stop_processes
 
-__all__ = ["Part", "plan_parts", "replay_parallel"]
+__all__ = ["ReplayPart", "plan_parts", "replay_parallel"]
 
 #: How often the parent looks at its workers (progress, failures, signals) [s].
 _POLL_S = 0.2
 
 
 @dataclass(frozen=True)
-class Part:
+class ReplayPart:
     """One part of a parallel replay, in trajectory samples.
 
     Attributes
@@ -39,7 +39,7 @@ class Part:
     stop: int
 
 
-def plan_parts(n_samples: int, jobs: int) -> list[Part]:
+def plan_parts(n_samples: int, jobs: int) -> list[ReplayPart]:
     """How :func:`replay_parallel` cuts ``n_samples`` samples for ``jobs`` processes.
 
     Parameters
@@ -51,7 +51,7 @@ def plan_parts(n_samples: int, jobs: int) -> list[Part]:
 
     Returns
     -------
-    list of Part
+    list of ReplayPart
         ``min(jobs, n_samples // MIN_SAMPLES_PER_PART)`` parts (at least one)
         of nearly equal length that keep consecutive samples. A single part
         means one replay in the calling process: ``jobs`` was 1, or the
@@ -68,9 +68,9 @@ def plan_parts(n_samples: int, jobs: int) -> list[Part]:
     n = int(n_samples)
     jobs = min(int(jobs), max(1, n // MIN_SAMPLES_PER_PART))
     if jobs == 1:
-        return [Part(0, 0, n)]
+        return [ReplayPart(0, 0, n)]
     bounds = np.linspace(0, n, jobs + 1).round().astype(int)
-    return [Part(max(0, int(a) - MID_LOG_WARMUP_STEPS), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    return [ReplayPart(max(0, int(a) - MID_LOG_WARMUP_STEPS), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 # A worker's inputs, set in the worker process by _init_part_worker from the
@@ -84,7 +84,7 @@ def _init_part_worker(parent_pid: int, traj, robot, settings: ReplaySettings, pr
     _worker_inputs.update(traj=traj, robot=robot, settings=settings, progress=progress)
 
 
-def _replay_part(index: int, part: Part) -> pd.DataFrame:
+def _replay_part(index: int, part: ReplayPart) -> pd.DataFrame:
     traj, robot, settings, progress = (_worker_inputs[k] for k in ("traj", "robot", "settings", "progress"))
 
     def report(fraction: float) -> None:
