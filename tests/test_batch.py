@@ -282,7 +282,7 @@ def test_batch_loads_the_robot_once_and_refuses_a_bad_one_up_front(tmp_path, mon
     # The robot is the same for every log: a serial batch of two logs loads it
     # once (fails if each log reloads it), and a bad --robot fails the batch once,
     # before anything is written, with one line and exit 2.
-    import zmp_analysis.reporting.batch as batch_mod
+    import zmp_analysis.reporting.workers as workers
     from zmp_analysis.cli.app import main
 
     src = Path(__file__).resolve().parents[1] / "logs" / "push_default.csv"
@@ -292,14 +292,14 @@ def test_batch_loads_the_robot_once_and_refuses_a_bad_one_up_front(tmp_path, mon
     for k in range(2):
         write_log(LogData.from_frame(frame), logs / f"run{k}.csv")
     calls = []
-    original = batch_mod.load_robot
+    original = workers.load_robot
 
     def counting(path=None):
         calls.append(path)
         return original(path)
 
-    monkeypatch.setattr(batch_mod, "load_robot", counting)
-    batch_mod._robot_cached.cache_clear()
+    monkeypatch.setattr(workers, "load_robot", counting)
+    workers._robot_cached.cache_clear()
     result = run_batch(logs, tmp_path / "out", options=AnalysisOptions(solver="newton-euler"), progress=False)
     assert result.n_ok == 2 and len(calls) == 1
     bad = Path(__file__).resolve().parent / "data" / "bad_robots" / "bad_mass_typo.toml"
