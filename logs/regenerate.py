@@ -4,7 +4,7 @@ Usage (from the repository root or anywhere)::
 
     python logs/regenerate.py
 
-Writes the files listed in :data:`zmp_analysis.controller.simulation.BUNDLED_LOGS`
+Writes the files listed in :data:`zmp_analysis.controller.scenarios.BUNDLED_LOGS`
 (scenario and options of each) with the bundled robot description. The logs
 are deterministic: no sensor noise, fixed seeds, no timestamps in the header;
 only the ``package_version`` header line follows the installed package.

@@ -45,8 +45,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 
 from zmp_analysis.controller.parameters import (
@@ -58,6 +58,12 @@ from zmp_analysis.controller.parameters import (
     preset,
     resolve_controller,
 )
+
+if TYPE_CHECKING:
+    import control as ct
+
+# python-control is imported where it is called, not here: every ``import
+# zmp_analysis`` (each CLI start, each batch worker) would otherwise load it.
 
 __all__ = [
     "GRAVITY_M_S2",
@@ -97,12 +103,16 @@ def _compensator_polys(params: ControllerParameters) -> tuple[np.ndarray, np.nda
 
 def plant_tf(plant: PlantParameters) -> ct.TransferFunction:
     """P(s) = s/(J s² − hMg): roll rate [rad/s] from roll moment [N m]."""
+    import control as ct
+
     num, den = _plant_polys(plant)
     return ct.tf(num, den)
 
 
 def compensator_tf(params: ControllerParameters) -> ct.TransferFunction:
     """C(s) = Kc (s+ω1)/ω1 · (−ω2)/(s−ω2): roll moment [N m] from roll-rate error [rad/s]."""
+    import control as ct
+
     num, den = _compensator_polys(params)
     return ct.tf(num, den)
 
@@ -117,6 +127,8 @@ def compensator_ss(params: ControllerParameters) -> tuple[float, float, float, f
     -------
     a [1/s], b [-], c [N m s/rad · 1/s], d [N m s/rad] : float
     """
+    import control as ct
+
     sys = ct.tf2ss(compensator_tf(params))
     if sys.nstates != 1:  # pragma: no cover - C(s) is first order by construction
         raise ValueError(f"compensator realisation has {sys.nstates} states, expected 1")
@@ -535,6 +547,8 @@ def design_report(params: ControllerParameters, plant: PlantParameters | None = 
     both counter-clockwise positive and as python-control counts it; the
     margins from :func:`control.stability_margins` with ``returnall=True``.
     """
+    import control as ct
+
     plant = plant or PlantParameters()
     loop = plant_tf(plant) * compensator_tf(params)
     ol_poles = np.sort_complex(np.asarray(loop.poles(), dtype=complex))

@@ -7,12 +7,15 @@ from __future__ import annotations
 import io
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 
 from zmp_analysis.controller.design import DesignReport, compensator_tf, plant_tf
 from zmp_analysis.io.files import write_atomic
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = ["plot_design"]
 
