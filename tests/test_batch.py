@@ -2,6 +2,7 @@
 
 import csv
 import html
+import re
 import subprocess
 import sys
 import time
@@ -307,3 +308,27 @@ def test_batch_loads_the_robot_once_and_refuses_a_bad_one_up_front(tmp_path, mon
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "mass_kq" in err[0]
     assert not (tmp_path / "bad").exists()
+
+
+def test_batch_index_escapes_log_text():
+    # The index is rendered from a template with autoescape: a failed log's
+    # error text and its path are shown as text, never as markup or a link.
+    # Reference: the text itself (after unescaping) and the absence of the raw markup.
+    from zmp_analysis.analysis.pipeline import AnalysisOptions
+    from zmp_analysis.reporting.batch import BatchResult, LogOutcome, _index_html
+
+    hostile = '<script>alert(1)</script> see http://example.org/?a=1&b="2"'
+    bad = LogOutcome(name="x<y", path="logs/<b>.csv", ok=False, error=hostile, error_type="LogFormatError")
+    page = _index_html(BatchResult(out_dir=Path("."), outcomes=[bad]), AnalysisOptions())
+    assert "<script>" not in page and "http://" not in page and "<b>" not in page
+    shown = html.unescape(page)
+    assert f"<td>{bad.name}</td><td>failed</td><td colspan=\"5\">{hostile}</td><td>{bad.path}</td>" in shown
+
+
+def test_batch_pages_share_one_stylesheet(serial):
+    # One stylesheet for every page: the index's <style> block is the reports'.
+    out, result = serial
+    style = re.compile(r"<style>(.*?)</style>", re.S)
+    index = style.search((out / "index.html").read_text(encoding="utf-8")).group(1)
+    report = style.search((out / result.succeeded[0].name / "report.html").read_text(encoding="utf-8")).group(1)
+    assert index == report and ".kind-roll_residual{" in index
