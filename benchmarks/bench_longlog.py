@@ -14,7 +14,7 @@ process, which reports its wall time and its peak resident set size
 C++ included):
 
 1. Newton–Euler, chunked, the whole job as ``zmp-analyze`` runs it
-   (:func:`zmp_analysis.analysis.longlog.write_long_report`: validation pass, chunked
+   (:func:`zmp_analysis.analyze` with ``chunk_samples`` and ``write_report``: validation pass, chunked
    kinematics and solve, ``timeseries.csv`` written chunk by chunk, events,
    summary, figures, HTML), ``--repeats`` times; the same on a tenth of the
    log (memory against length).
@@ -84,8 +84,9 @@ def child(mode: str, log: str, out: str) -> dict:
     import numpy as np
     import pandas as pd
 
-    from zmp_analysis.analysis import events, longlog, pipeline
-    from zmp_analysis.io.logfile import read_log
+    from zmp_analysis.analysis import chunks, events, pipeline
+    from zmp_analysis.io import read_log
+    from zmp_analysis.reporting.report import write_report
     from zmp_analysis.model import load_robot
 
     robot = load_robot()
@@ -103,18 +104,22 @@ def child(mode: str, log: str, out: str) -> dict:
     result = {"mode": mode, "rss_after_imports_bytes": rss_imports}
     start = time.perf_counter()
     if mode in ("ne-chunked-report", "exudyn-chunked-report", "exudyn-chunked-report-2jobs"):
-        analysis, found, _page = longlog.write_long_report(log, out, robot, options, progress=progress)
+        analysis = pipeline.analyze(log, robot=robot, options=options, chunk_samples=chunks.DEFAULT_CHUNK_SAMPLES,
+                                    progress=progress)
+        write_report(analysis, None, out)
+        found = analysis.events
         result.update(samples=len(analysis.timeseries), chunks=analysis.chunks,
-                      chunk_samples=analysis.chunk_samples, overlap_samples=analysis.overlap_samples,
+                      chunk_samples=analysis.chunk_samples,
                       solve_s=analysis.solve_seconds, flags=len(found.flags),
                       csv_bytes=os.path.getsize(Path(out) / Path(log).stem / "timeseries.csv"))
     elif mode == "ne-chunked-analysis":
-        analysis = longlog.analyze_long(log, robot, options)
+        analysis = pipeline.analyze(log, robot=robot, options=options, chunk_samples=chunks.DEFAULT_CHUNK_SAMPLES)
+        analysis.timeseries  # one pass over the chunks
         result.update(samples=len(analysis.timeseries), chunks=analysis.chunks, solve_s=analysis.solve_seconds)
     elif mode == "ne-unchunked":
         data = read_log(log, limits=pipeline.physical_limits(options))
         result["read_s"] = time.perf_counter() - start
-        full = pipeline.analyze(data, robot, options=options)
+        full = pipeline.analyze(data, robot=robot, options=options)
         events.find_events(full)
         result.update(samples=len(full.timeseries), solve_s=full.solve_seconds)
         result["wall_s"] = time.perf_counter() - start
@@ -122,7 +127,8 @@ def child(mode: str, log: str, out: str) -> dict:
         ref = full.timeseries
         del data
         worst: dict[str, float] = {}
-        for ts in longlog.iter_timeseries(log, robot, options):
+        streamed = pipeline.analyze(log, robot=robot, options=options, chunk_samples=chunks.DEFAULT_CHUNK_SAMPLES)
+        for ts in streamed.timeseries_blocks():
             part = ref.iloc[int(ts.index[0]) : int(ts.index[-1]) + 1]
             for name in ts.columns:
                 x = ts[name].to_numpy()
@@ -257,7 +263,7 @@ def write_results(path, runs, samples, size, began, load_start, load_end, unchun
 
     first = runs["ne-chunked-report"][0]
     lines = [
-        "# Long logs: an hour at 1 kHz in chunks (zmp_analysis.analysis.longlog)",
+        "# Long logs: an hour at 1 kHz in chunks (zmp_analysis.analysis.chunks)",
         "",
         f"`python benchmarks/bench_longlog.py` (started {began}).",
         "",

@@ -28,7 +28,7 @@ import pytest
 from zmp_analysis.cli.app import main
 from zmp_analysis.errors import LogFormatError
 from zmp_analysis.dynamics.kinematics import DEFAULT_CUTOFF_HZ
-from zmp_analysis.io.logfile import (
+from zmp_analysis.io import (
     MAX_ABS_ROLL_RAD,
     MAX_ABS_WHEEL_RATE_RAD_S,
     MAX_TIME_STEP_S,
@@ -701,21 +701,20 @@ def test_memory_error_while_reading_is_one_line(tmp_path, monkeypatch, capsys):
     # A log too large for the memory left (simulated: the cell split raises
     # MemoryError, as it does under a memory limit). Fails if the MemoryError escapes
     # as a traceback instead of one line naming the file, exit 2, on either path.
-    from zmp_analysis.io import logfile as logs
+    from zmp_analysis.io import blocks
 
     def no_memory(*args, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr(logs, "_split_cells", no_memory)
-    monkeypatch.setattr(logs, "_csv_fields", no_memory)
+    monkeypatch.setattr(blocks, "split_cells", no_memory)
     for extra in ([], ["--chunk-samples", "1000"]):
         proc = _run_in_process([BAD / "non_numeric_cell.csv", "--solver", "newton-euler",
                                 "--out", tmp_path / "out", *extra], capsys)
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.splitlines() == [
             f"zmp-analyze: {BAD / 'non_numeric_cell.csv'}: not enough memory to read the log (0 MB)"
-            + ("" if extra else "; a long log is read in bounded memory by zmp_analysis.analysis.longlog "
-               "(zmp-analyze --chunk-samples N)")]
+            + ("" if extra else "; a long log is analysed in bounded memory, block by block, by "
+               "zmp_analysis.analyze(path, chunk_samples=N) (zmp-analyze --chunk-samples N)")]
 
 
 @pytest.mark.parametrize("chars, problem", [
@@ -783,10 +782,10 @@ def test_stream_refuses_a_log_appended_during_the_second_pass(tmp_path):
     # at the validated rows and analyse the file as if complete (the change check sat
     # after the last block, which a reader stopping at the rows it needs never asks
     # for). Fails unless the block that completes the validated rows is refused.
-    from zmp_analysis.analysis import longlog
+    from zmp_analysis.io import LogStream
 
     path = _growing_log(tmp_path)
-    stream = longlog.LogStream(path, block_bytes=4096)
+    stream = LogStream(path, block_bytes=4096)
     rows = 0
     blocks = stream.blocks()
     rows += len(next(blocks))
@@ -803,10 +802,10 @@ def test_stream_refuses_a_log_appended_during_the_second_pass(tmp_path):
 def test_stream_refuses_a_log_appended_between_passes_or_during_the_first(tmp_path):
     # Fails unless a file grown after validation is refused at the first block of the
     # next pass, and a file grown while it is validated is refused at once.
-    from zmp_analysis.analysis import longlog
+    from zmp_analysis.io import LogStream
 
     path = _growing_log(tmp_path)
-    stream = longlog.LogStream(path, block_bytes=4096)
+    stream = LogStream(path, block_bytes=4096)
     assert sum(len(b) for b in stream.blocks()) == stream.n_samples == 3000  # unchanged: read whole
     _append_rows(path)
     with pytest.raises(LogFormatError, match="file changed since it was validated"):
@@ -821,4 +820,4 @@ def test_stream_refuses_a_log_appended_between_passes_or_during_the_first(tmp_pa
             _append_rows(path)
 
     with pytest.raises(LogFormatError, match="file changed while it was being read"):
-        longlog.LogStream(path, block_bytes=4096, progress=progress)
+        LogStream(path, block_bytes=4096, progress=progress)

@@ -5,24 +5,39 @@
     from zmp_analysis import analyze
     a = analyze("logs/turning_default.csv")
     a.timeseries[["time_s", "fz_left_N", "zmp_y_m"]]
+    a.events.flags
+
+Every log goes through the same chunked computation
+(:mod:`zmp_analysis.analysis.chunks`). A log held in memory is one chunk: its
+:class:`Analysis` holds the whole timeseries and trajectory. A long log (more
+than :data:`~zmp_analysis.analysis.chunks.LONG_LOG_SAMPLES` lines, or any log
+given ``chunk_samples``) is streamed: the file is validated block by block
+(:class:`~zmp_analysis.io.blocks.LogStream`), and its :class:`Analysis` holds a
+handle that computes the timeseries chunk by chunk each time it is iterated
+(:meth:`Analysis.timeseries_blocks`), keeping only the columns events and the
+summary read (:data:`LIGHT_COLUMNS`) of every sample.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import asdict, dataclass, field
+import os
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from zmp_analysis.analysis import cutoff, events
-from zmp_analysis.dynamics import kinematics, newton_euler, zmp
-from zmp_analysis.io import MAX_TIME_STEP_S, LogData, PhysicalLimits, read_log
+from zmp_analysis.analysis import chunks, cutoff, events
+from zmp_analysis.dynamics import kinematics
+from zmp_analysis.io import MAX_LINE_BYTES, LogData, LogStream, PhysicalLimits, read_log
+from zmp_analysis.io.units import MAX_TIME_STEP_S, max_time_step_for
 from zmp_analysis.model import Robot, load_robot
 
-__all__ = ["SOLVERS", "AnalysisOptions", "Analysis", "analyze", "physical_limits"]
+__all__ = ["SOLVERS", "LIGHT_COLUMNS", "AnalysisOptions", "Analysis", "analyze", "physical_limits",
+           "resolve_options", "is_long_log"]
 
 #: Names accepted for ``AnalysisOptions.solver``.
 SOLVERS = ("exudyn", "newton-euler")
@@ -56,7 +71,7 @@ class AnalysisOptions:
         Processes the exudyn replay of one log is split over
         (:func:`~zmp_analysis.dynamics.replay.replay_parallel`); 1 replays in this
         process. The parts agree with one replay to the integrator's own
-        accuracy (~1e-9 m of ZMP away from a standstill, 5e-7 m at worst).
+        accuracy (docs/accuracy.md).
     """
 
     solver: str = "exudyn"
@@ -86,91 +101,189 @@ class AnalysisOptions:
             raise ValueError(f"replay_jobs: must be an integer >= 1, got {self.replay_jobs!r}")
 
 
-@dataclass
+
+#: Timeseries columns that find_events and the summary read; a streamed
+#: analysis keeps them for every sample (the others only chunk by chunk).
+LIGHT_COLUMNS = (
+    "time_s",
+    "fz_left_N",
+    "fz_right_N",
+    "fz_rear_N",
+    "zmp_x_m",
+    "zmp_y_m",
+    "margin_m",
+    "lift_off",
+    "roll_rad",
+    "lateral_accel_m_s2",
+    "roll_residual_rad",
+    "tau_Nm",
+    "tau_id_Nm",
+    "actuator_force_left_N",
+    "actuator_force_right_N",
+    "actuator_common_m",
+)
+
+#: The log columns the filter check reads (cutoff.assess), kept for every
+#: sample of a streamed log.
+_SPECTRUM_COLUMNS = ("roll_rad", "actuator_left_m", "actuator_right_m", "tau_Nm")
+
+#: Share of the progress given to validating a streamed log.
+_SCAN_SHARE = 0.1
+
+
 class Analysis:
-    """Result of replaying one log.
+    """Result of analysing one log.
 
     Attributes
     ----------
-    log : LogData
-        The log as read (SI units).
+    log : LogData or LogStream
+        The log as read (SI units); a :class:`~zmp_analysis.io.blocks.LogStream`
+        when the analysis is streamed (its samples are read block by block).
     robot : Robot
         The robot description used.
     options : AnalysisOptions
-        Options used.
-    trajectory : Trajectory
-        The smoothed, uniformly resampled motion that drove the model.
-    timeseries : DataFrame
-        One row per replay sample: ``time_s``; normal forces ``fz_left_N``,
-        ``fz_right_N``, ``fz_rear_N`` [N]; ZMP ``zmp_x_m``, ``zmp_y_m`` [m] in the
-        robot frame; support margin ``margin_m`` [m]; ``lift_off`` (bool);
-        longitudinal forces ``fx_left_N``, ``fx_right_N`` and the front
-        axle's lateral force ``fy_front_N`` [N]; contact points; the
-        ball-screw axial forces ``actuator_force_left_N``,
-        ``actuator_force_right_N`` [N] (positive pushing the body up), the
-        roll moment of Eq. (1) ``tau_id_Nm`` = (d/2)(F_L − F_R) [N m] and the
-        force of the upper body on each leg at its ball-screw joint
-        ``joint_{left,right}_f{x,y,z}_N`` [N]; the motion ``roll_rad`` (the
-        model's roll, from the strokes), ``roll_logged_rad``,
-        ``roll_residual_rad`` (model − logged), ``roll_rate_rad_s``,
-        ``roll_acc_rad_s2``, ``v_m_s``, ``yaw_rate_rad_s``,
-        ``lateral_accel_m_s2`` (v·ω); the logged ``tau_Nm`` if any; the
-        strokes ``actuator_left_m``, ``actuator_right_m`` [m] (logged and
-        filtered, or from the roll through the inverse kinematics) and their
-        common part ``actuator_common_m`` [m], which the model leaves out.
-    solve_seconds : float
-        Wall time of the contact-force solve [s].
+        Options used (``cutoff_hz`` as given, e.g. ``"auto"``).
+    trajectory : Trajectory or None
+        The smoothed, uniformly resampled motion that drove the model; None
+        when streamed (each chunk's exists only while it is solved).
     filter_check : FilterCheck or None
         The cutoff used (``filter_check.cutoff_hz``), how it was chosen, the
         roll and τ spectra and what the filter removed
         (:class:`zmp_analysis.analysis.cutoff.FilterCheck`).
+    chunk_samples : int or None
+        Samples kept per chunk (None: one chunk, the analysis is held).
+    chunks : int
+        Chunks of the last complete pass (1 when held).
+    solve_seconds : float
+        Wall time of the contact-force solve in the last complete pass [s].
+
+    Notes
+    -----
+    :attr:`timeseries` has one row per replay sample: ``time_s``; normal
+    forces ``fz_left_N``, ``fz_right_N``, ``fz_rear_N`` [N]; ZMP ``zmp_x_m``,
+    ``zmp_y_m`` [m] in the robot frame; support margin ``margin_m`` [m];
+    ``lift_off`` (bool); longitudinal forces ``fx_left_N``, ``fx_right_N`` and
+    the front axle's lateral force ``fy_front_N`` [N]; contact points; the
+    ball-screw axial forces ``actuator_force_left_N``,
+    ``actuator_force_right_N`` [N] (positive pushing the body up), the roll
+    moment of Eq. (1) ``tau_id_Nm`` = (d/2)(F_L − F_R) [N m] and the force of
+    the upper body on each leg at its ball-screw joint
+    ``joint_{left,right}_f{x,y,z}_N`` [N]; the motion ``roll_rad`` (the
+    model's roll, from the strokes), ``roll_logged_rad``,
+    ``roll_residual_rad`` (model − logged), ``roll_rate_rad_s``,
+    ``roll_acc_rad_s2``, ``v_m_s``, ``yaw_rate_rad_s``,
+    ``lateral_accel_m_s2`` (v·ω); the logged ``tau_Nm`` if any; the strokes
+    ``actuator_left_m``, ``actuator_right_m`` [m] (logged and filtered, or
+    from the roll through the inverse kinematics) and their common part
+    ``actuator_common_m`` [m], which the model leaves out.
     """
 
-    log: LogData
-    robot: Robot
-    options: AnalysisOptions
-    trajectory: kinematics.Trajectory
-    timeseries: pd.DataFrame
-    solve_seconds: float = field(default=0.0)
-    filter_check: cutoff.FilterCheck | None = None
+    def __init__(self, log, robot: Robot, options: AnalysisOptions, *, filter_check: cutoff.FilterCheck | None,
+                 cutoff_hz: float | None, trajectory: kinematics.Trajectory | None = None,
+                 timeseries: pd.DataFrame | None = None, solve_seconds: float = 0.0,
+                 chunk_samples: int | None = None, progress: Callable[[float], object] | None = None) -> None:
+        self.log = log
+        self.robot = robot
+        self.options = options
+        self.filter_check = filter_check
+        self.trajectory = trajectory
+        self.chunk_samples = chunk_samples
+        self.chunks = 1
+        self.solve_seconds = solve_seconds
+        self._cutoff_hz = cutoff_hz
+        self._held = timeseries
+        self._light: pd.DataFrame | None = None
+        self._progress = progress
+
+    @property
+    def streamed(self) -> bool:
+        """True if the timeseries is computed chunk by chunk, not held."""
+        return self._held is None
+
+    @property
+    def n_samples(self) -> int:
+        """Rows of the timeseries (the samples of the replay's grid)."""
+        if self._held is not None:
+            return len(self._held)
+        return chunks.grid_size(self.log, self.options.rate_hz)
+
+    @property
+    def timeseries(self) -> pd.DataFrame:
+        """The timeseries (see the class notes); when streamed, its :data:`LIGHT_COLUMNS` only.
+
+        A streamed analysis computes them on first access (one pass over the
+        chunks, or the pass :meth:`timeseries_blocks` made already).
+        """
+        if self._held is not None:
+            return self._held
+        if self._light is None:
+            for _ in self.timeseries_blocks():
+                pass
+        return self._light
+
+    def timeseries_blocks(self) -> Iterator[pd.DataFrame]:
+        """The full timeseries in blocks of rows, in order (indexed by grid sample).
+
+        Held: the timeseries as one block. Streamed: one block per chunk,
+        computed now (a complete pass also fills the :data:`LIGHT_COLUMNS` of
+        :attr:`timeseries`, :attr:`chunks` and :attr:`solve_seconds`).
+        """
+        if self._held is not None:
+            yield self._held
+            return
+        progress = self._progress
+        report = None if progress is None else (lambda f: progress(_SCAN_SHARE + (1 - _SCAN_SHARE) * f))
+        timing: dict = {}
+        light: dict[str, np.ndarray] | None = None
+        for _chunk, ts in chunks.iter_timeseries(
+                self.log, self.robot, solver=self.options.solver, cutoff_hz=self._cutoff_hz,
+                rate_hz=self.options.rate_hz, chunk_samples=self.chunk_samples,
+                replay_jobs=self.options.replay_jobs, progress=report, timing=timing):
+            if light is None:
+                n = self.n_samples
+                light = {c: np.empty(n, dtype=bool if c == "lift_off" else np.float64)
+                         for c in LIGHT_COLUMNS if c in ts.columns}
+            start, stop = int(ts.index[0]), int(ts.index[-1]) + 1
+            for name, target in light.items():
+                target[start:stop] = ts[name].to_numpy()
+            yield ts
+        self._light = pd.DataFrame(light, copy=False)
+        self.chunks = int(timing["chunks"])
+        self.solve_seconds = float(timing["solve_seconds"])
+
+    @cached_property
+    def events(self) -> events.Events:
+        """:func:`~zmp_analysis.analysis.events.find_events` of this analysis (computed once)."""
+        return events.find_events(self)
 
     @property
     def cutoff_hz(self) -> float | None:
         """The low-pass cutoff used [Hz] (None: unfiltered)."""
-        return self.trajectory.cutoff_hz
+        return self._cutoff_hz
 
     @property
     def name(self) -> str:
         """Name of the analysed log."""
         return self.log.name
 
+    def with_timeseries(self, timeseries: pd.DataFrame) -> Analysis:
+        """This analysis held with another timeseries (e.g. the rows a report draws)."""
+        return Analysis(self.log, self.robot, self.options, filter_check=self.filter_check,
+                        cutoff_hz=self._cutoff_hz, trajectory=self.trajectory, timeseries=timeseries,
+                        solve_seconds=self.solve_seconds, chunk_samples=self.chunk_samples)
+
     def __repr__(self) -> str:
         ts = self.timeseries
+        chunked = f", {self.chunks} chunks of {self.chunk_samples}" if self.streamed else ""
         return (
-            f"Analysis({self.name!r}, {len(ts)} samples, {ts['time_s'].iloc[-1] - ts['time_s'].iloc[0]:.3g} s, "
-            f"solver={self.options.solver}, zmp_y {ts['zmp_y_m'].min() * 1e3:+.1f}..{ts['zmp_y_m'].max() * 1e3:+.1f} mm, "
-            f"min margin {ts['margin_m'].min() * 1e3:.1f} mm)"
+            f"Analysis({self.name!r}, {len(ts)} samples, {ts['time_s'].iloc[-1] - ts['time_s'].iloc[0]:.3g} s"
+            f"{chunked}, solver={self.options.solver}, zmp_y {ts['zmp_y_m'].min() * 1e3:+.1f}.."
+            f"{ts['zmp_y_m'].max() * 1e3:+.1f} mm, min margin {ts['margin_m'].min() * 1e3:.1f} mm)"
         )
 
     def options_dict(self) -> dict:
         """The options as a plain dict (JSON-ready)."""
         return asdict(self.options)
-
-
-def _solve(traj, robot, solver: str, progress=None, replay_jobs: int = 1) -> pd.DataFrame:
-    if solver == "newton-euler":
-        return newton_euler.solve(traj, robot)
-    from zmp_analysis.dynamics import replay  # exudyn is imported only when this path is used
-
-    if replay_jobs > 1:
-        return replay.replay_parallel(traj, robot, replay_jobs, progress=progress)
-    return replay.replay(traj, robot, progress=progress)
-
-
-def _log_column_on_grid(log: LogData, column: str, grid: np.ndarray) -> np.ndarray | None:
-    if column not in log.samples.columns:
-        return None
-    return np.interp(grid, log.samples["time_s"].to_numpy(), log.samples[column].to_numpy())
 
 
 def resolve_options(options: AnalysisOptions | None, solver: str | None = None) -> AnalysisOptions:
@@ -185,10 +298,11 @@ def physical_limits(options: AnalysisOptions) -> PhysicalLimits:
     """Bounds a log must respect to be analysed with ``options``.
 
     The roll and wheel-rate bounds and the shortest median step are those of
-    :class:`~zmp_analysis.io.logfile.PhysicalLimits`; the longest gap between two
-    stamps is half the period of the low-pass cutoff, the most that linear
+    :class:`~zmp_analysis.io.units.PhysicalLimits`; the longest gap between two
+    stamps is half the period of the low-pass cutoff
+    (:func:`~zmp_analysis.io.units.max_time_step_for`), the most that linear
     interpolation across a gap can stand in for (without a filter, the
-    default :data:`~zmp_analysis.io.logfile.MAX_TIME_STEP_S`). With ``"auto"`` the
+    default :data:`~zmp_analysis.io.units.MAX_TIME_STEP_S`). With ``"auto"`` the
     limit is that of the lowest cutoff the choice can make
     (:data:`~zmp_analysis.analysis.cutoff.AUTO_MIN_HZ`); the choice itself then stays
     below ``0.5 / largest gap``.
@@ -196,85 +310,114 @@ def physical_limits(options: AnalysisOptions) -> PhysicalLimits:
     if options.cutoff_hz is None:
         max_step_s = MAX_TIME_STEP_S
     elif options.cutoff_hz == cutoff.AUTO:
-        max_step_s = cutoff.max_gap_for(cutoff.AUTO_MIN_HZ)
+        max_step_s = max_time_step_for(cutoff.AUTO_MIN_HZ)
     else:
-        max_step_s = cutoff.max_gap_for(options.cutoff_hz)
+        max_step_s = max_time_step_for(options.cutoff_hz)
     return PhysicalLimits(max_time_step_s=max_step_s)
+
+
+def is_long_log(path, threshold: int | None = None) -> bool:
+    """True if the file has more lines than ``threshold`` (default
+    :data:`~zmp_analysis.analysis.chunks.LONG_LOG_SAMPLES`): ``analyze`` streams it.
+
+    Lines are counted at disk speed, and only for files of more than 16 bytes
+    per line at the threshold; counting stops at a block of more than
+    :data:`~zmp_analysis.io.blocks.MAX_LINE_BYTES` without a line break (no log
+    has such a line: the reader refuses the file there). A file that cannot
+    be read counts as short (reading it then gives the error).
+    """
+    threshold = chunks.LONG_LOG_SAMPLES if threshold is None else threshold
+    try:
+        if os.path.getsize(path) <= 16 * threshold:
+            return False
+        count = 0
+        with open(path, "rb") as fh:
+            while data := fh.read(8 * 2**20):
+                found = data.count(b"\n")
+                if not found and len(data) > MAX_LINE_BYTES:
+                    break
+                count += found
+                if count > threshold:
+                    return True
+        return False
+    except OSError:
+        return False
+
+
+def _check_chunk_samples(chunk_samples) -> None:
+    if chunk_samples is not None and (isinstance(chunk_samples, bool) or not isinstance(chunk_samples, int)
+                                      or chunk_samples < 1):
+        raise ValueError(f"chunk_samples must be an integer >= 1 or None, got {chunk_samples!r}")
 
 
 def analyze(
     log: LogData | str | Path,
+    *,
     robot: Robot | str | Path | None = None,
-    solver: str | None = None,
     options: AnalysisOptions | None = None,
-    progress=None,
+    solver: str | None = None,
+    aliases=None,
+    min_samples: int = 10,
+    chunk_samples: int | None = None,
+    progress: Callable[[float], object] | None = None,
 ) -> Analysis:
     """Replay a log and compute reaction forces, ZMP and margin.
 
     Parameters
     ----------
     log : LogData or path
-        The log, or a path to read with :func:`read_log` and the
-        :func:`physical_limits` of the options (a log no motion of the robot
-        can produce is a :class:`~zmp_analysis.errors.LogFormatError`).
+        The log, or a path to read with the :func:`physical_limits` of the
+        options (a log no motion of the robot can produce is a
+        :class:`~zmp_analysis.errors.LogFormatError`). A path to a file of
+        more than :data:`~zmp_analysis.analysis.chunks.LONG_LOG_SAMPLES` lines
+        is streamed (see the module notes).
     robot : Robot or path, optional
         Robot description; default the bundled PR1.
-    solver : {"exudyn", "newton-euler"}, optional
-        Overrides ``options.solver``.
     options : AnalysisOptions, optional
         Filtering, rate, solver and flag thresholds.
+    solver : {"exudyn", "newton-euler"}, optional
+        Overrides ``options.solver``.
+    aliases : mapping or path-like, optional
+        Column aliases for reading a path (:func:`~zmp_analysis.io.logfile.read_log`).
+    min_samples : int
+        Fewest samples a log read from a path may have [-].
+    chunk_samples : int, optional
+        Stream the log in chunks of this many kept samples (a log of at most
+        that many grid samples is one chunk, held). Default: one chunk, or
+        :data:`~zmp_analysis.analysis.chunks.DEFAULT_CHUNK_SAMPLES` for a long
+        file.
     progress : callable, optional
-        Called with the fraction done (0..1) during long solves.
+        Called with the fraction done (0..1) during the solve (a streamed
+        analysis: during the validation and each pass over the chunks).
 
     Returns
     -------
     Analysis
+        Held (one chunk: the whole timeseries) or streamed.
     """
     options = resolve_options(options, solver)
+    _check_chunk_samples(chunk_samples)
     if not isinstance(log, LogData):
-        log = read_log(log, limits=physical_limits(options))
+        limits = physical_limits(options)
+        if chunk_samples is None and not is_long_log(log):
+            log = read_log(log, aliases=aliases, min_samples=min_samples, limits=limits)
+        else:
+            scan = None if progress is None else (lambda f: progress(_SCAN_SHARE * f))
+            log = LogStream(log, aliases=aliases, min_samples=min_samples, limits=limits, progress=scan,
+                            keep_columns=_SPECTRUM_COLUMNS)
+            chunk_samples = chunks.DEFAULT_CHUNK_SAMPLES if chunk_samples is None else chunk_samples
     if not isinstance(robot, Robot):
         robot = load_robot(robot)
-
-    check = cutoff.assess(log, robot, options.cutoff_hz, grid_rate_hz=options.rate_hz)
-    traj = kinematics.prescribe(log, robot, cutoff_hz=check.cutoff_hz, rate_hz=options.rate_hz)
-    start = time.perf_counter()
-    forces = _solve(traj, robot, options.solver, progress=progress, replay_jobs=options.replay_jobs)
-    solve_seconds = time.perf_counter() - start
-    ts = _timeseries(forces, traj, log, robot)
-    return Analysis(log=log, robot=robot, options=options, trajectory=traj, timeseries=ts,
-                    solve_seconds=solve_seconds, filter_check=check)
-
-
-def _timeseries(forces: pd.DataFrame, traj, log: LogData, robot: Robot) -> pd.DataFrame:
-    """The timeseries of :class:`Analysis` from the solver's forces on ``traj``.
-
-    Shared with :mod:`zmp_analysis.analysis.longlog`, which calls it per chunk (``log``
-    then holds the chunk's samples on the trajectory's grid).
-    """
-    # The rigid model determines the lateral floor force of the front axle
-    # only as the sum over both wheels (fy_front_N); the per-wheel split the
-    # replay's constraint choice produces is not physical and is left out.
-    ts = forces.reset_index(drop=True).drop(columns=["fy_left_N", "fy_right_N"], errors="ignore")
-    ts = pd.concat([ts, zmp.zmp_frame(ts)], axis=1)
-    grid = traj.time_s
-    # The roll the model took from the strokes (the exudyn body's own when
-    # available), the logged roll and their difference: a consistency check
-    # of a log with both strokes and roll.
-    roll_model = ts.pop("roll_model_rad").to_numpy() if "roll_model_rad" in ts.columns else traj.roll_rad
-    ts["roll_rad"] = roll_model
-    ts["roll_logged_rad"] = traj.roll_logged_rad
-    ts["roll_residual_rad"] = roll_model - traj.roll_logged_rad
-    ts["roll_rate_rad_s"] = traj.roll_rate_rad_s
-    ts["roll_acc_rad_s2"] = traj.roll_acc_rad_s2
-    ts["v_m_s"] = traj.v_m_s
-    ts["yaw_rate_rad_s"] = traj.yaw_rate_rad_s
-    ts["lateral_accel_m_s2"] = traj.lateral_accel_m_s2
-    tau = _log_column_on_grid(log, "tau_Nm", grid)
-    if tau is not None:
-        ts["tau_Nm"] = tau
-    ts["actuator_left_m"] = traj.actuator_left_m + traj.actuator_common_m
-    ts["actuator_right_m"] = traj.actuator_right_m + traj.actuator_common_m
-    ts["actuator_common_m"] = traj.actuator_common_m
-    order = ["time_s", "fz_left_N", "fz_right_N", "fz_rear_N", "zmp_x_m", "zmp_y_m", "margin_m", "lift_off"]
-    return ts[order + [c for c in ts.columns if c not in order]]
+    spectrum_log = log if isinstance(log, LogData) else LogData(log.kept, log.metadata, log.path)
+    check = cutoff.assess(spectrum_log, robot, options.cutoff_hz, grid_rate_hz=options.rate_hz)
+    if chunk_samples is not None and chunks.grid_size(log, options.rate_hz) > chunk_samples:
+        return Analysis(log, robot, options, filter_check=check, cutoff_hz=check.cutoff_hz,
+                        chunk_samples=chunk_samples, progress=progress)
+    if not isinstance(log, LogData):
+        log = LogData(pd.concat(list(log.blocks()), ignore_index=True), log.metadata, log.path)
+    timing: dict = {}
+    ((chunk, ts),) = chunks.iter_timeseries(
+        log, robot, solver=options.solver, cutoff_hz=check.cutoff_hz, rate_hz=options.rate_hz,
+        chunk_samples=None, replay_jobs=options.replay_jobs, progress=progress, timing=timing)
+    return Analysis(log, robot, options, filter_check=check, cutoff_hz=check.cutoff_hz,
+                    trajectory=chunk.trajectory, timeseries=ts, solve_seconds=timing["solve_seconds"])

@@ -39,7 +39,7 @@ def build_parser() -> Parser:
     p.add_argument(
         "--chunk-samples", type=positive_int, default=None, metavar="N",
         help="analyse in chunks of N samples in bounded memory (default: automatically for a "
-             "log longer than zmp_analysis.analysis.longlog.LONG_LOG_SAMPLES rows)",
+             "log longer than zmp_analysis.analysis.chunks.LONG_LOG_SAMPLES rows)",
     )
     return p
 
@@ -60,8 +60,6 @@ def _progress(bar):
 
 def _print_result(analysis, events, report_dir) -> None:
     """The lines printed for one analysed log."""
-    from zmp_analysis.analysis import longlog
-
     ts = analysis.timeseries
     print(
         f"{analysis.name}: {len(ts)} samples, zmp_y {ts['zmp_y_m'].min():+.4f}..{ts['zmp_y_m'].max():+.4f} m, "
@@ -71,7 +69,7 @@ def _print_result(analysis, events, report_dir) -> None:
     if check is not None:
         print(f"  low-pass cutoff: {'none' if check.cutoff_hz is None else f'{check.cutoff_hz:g} Hz'} "
               f"({check.method})")
-    if isinstance(analysis, longlog.LongAnalysis):
+    if analysis.streamed:
         print(f"  analysed in {analysis.chunks} chunk(s) of {analysis.chunk_samples} samples")
     for flag in events.flags:
         print(f"  {flag.kind} at {flag.time_s:.3f} s: {flag.message}")
@@ -86,12 +84,9 @@ def run(argv) -> int:
     """
     args = build_parser().parse_args(argv)
 
-    from zmp_analysis.analysis import longlog
     from zmp_analysis.io.files import raise_if_interrupted
     from zmp_analysis.reporting.batch import report_names
-    from zmp_analysis.analysis.events import find_events
-    from zmp_analysis.io.logfile import read_log
-    from zmp_analysis.analysis.pipeline import analyze, physical_limits
+    from zmp_analysis.analysis.pipeline import analyze
     from zmp_analysis.reporting.report import write_report
     from zmp_analysis.model import load_robot
 
@@ -100,26 +95,21 @@ def run(argv) -> int:
     robot = load_robot(args.robot)
     # Two logs with one stem (a/run.csv, b/run.csv) get two reports, as in a batch.
     names = report_names(args.logs)
-    # A log no motion of the robot can produce (roll beyond 90°, wheel rates past
-    # the drive's limit, a time column in the wrong unit, a gap too long to
-    # interpolate across for the cutoff in use) is bad input, not a result.
-    limits = physical_limits(options)
     status = EXIT_OK
     for path, name in zip(args.logs, names):
         raise_if_interrupted()
         bar = progress_bar(Path(path).name)
         progress = _progress(bar)
         try:
-            if args.chunk_samples is not None or longlog.is_long_log(path):
-                analysis, events, report_dir = longlog.write_long_report(
-                    path, args.out, robot=robot, options=options, chunk_samples=args.chunk_samples,
-                    progress=progress, name=name,
-                )
-            else:
-                log = read_log(path, limits=limits)
-                analysis = analyze(log, robot=robot, options=options, progress=progress)
-                events = find_events(analysis)
-                report_dir = write_report(analysis, events, args.out, name=name)
+            # analyze refuses a log no motion of the robot can produce (roll beyond
+            # 90°, wheel rates past the drive's limit, a time column in the wrong
+            # unit, a gap too long to interpolate across for the cutoff in use):
+            # bad input, not a result. A long log is streamed in chunks, its
+            # timeseries computed while the report writes it.
+            analysis = analyze(path, robot=robot, options=options, chunk_samples=args.chunk_samples,
+                               progress=progress)
+            report_dir = write_report(analysis, None, args.out, name=name)
+            events = analysis.events
         except (ZmpError, ValueError, OSError) as exc:
             print(f"zmp-analyze: {one_line(exc)}", file=sys.stderr)
             status = exit_code_for(exc)

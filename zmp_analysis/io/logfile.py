@@ -28,7 +28,7 @@ bit-identical samples and the metadata in the same order.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -152,6 +152,12 @@ class LogData:
         shown = ", ".join(cols[:8]) + (f", ... (+{len(cols) - 8})" if len(cols) > 8 else "")
         return (f"LogData(name={self.name!r}, samples={len(self)}, "
                 f"duration_s={self.duration_s:.6g}, columns=[{shown}])")
+
+    def blocks(self, rows: int = 8192) -> Iterator[pd.DataFrame]:
+        """The samples in blocks of ``rows`` rows, in order (as
+        :meth:`~zmp_analysis.io.blocks.LogStream.blocks` yields a file's)."""
+        for start in range(0, len(self.samples), rows):
+            yield self.samples.iloc[start:start + rows]
 
     def copy(self) -> LogData:
         """Independent copy (samples and metadata copied; same path)."""

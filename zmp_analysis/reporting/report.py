@@ -26,13 +26,15 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from zmp_analysis.io.files import atomic_dir, write_synced
 from zmp_analysis.analysis.events import Events
 from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.reporting.html import render_report
 
-__all__ = ["MAX_PLOT_POINTS", "REPORT_FILES", "decimate", "report_name", "safe_name", "write_report"]
+__all__ = ["MAX_PLOT_POINTS", "REPORT_FILES", "decimate", "PlotRows", "csv_text", "report_name", "safe_name",
+           "write_report"]
 
 #: Largest number of points drawn per curve; longer signals are reduced by
 #: keeping the minimum and maximum of each bucket, so peaks survive.
@@ -59,19 +61,30 @@ def safe_name(raw: str) -> str:
     return name or "log"
 
 
+def _bucket_size(n: int, max_points: int) -> int:
+    """Samples per plot bucket of a signal of ``n`` samples: ``max_points // 2`` buckets."""
+    return int(math.ceil(n / max(1, max_points // 2)))
+
+
+def _extremes(blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index of the minimum and the maximum in each row of ``blocks`` (NaN ignored, all-NaN: 0)."""
+    nan = np.isnan(blocks)
+    return np.argmin(np.where(nan, np.inf, blocks), axis=1), np.argmax(np.where(nan, -np.inf, blocks), axis=1)
+
+
 def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_PLOT_POINTS):
-    """Reduce a curve to at most ``max_points`` points, keeping each bucket's min and max."""
+    """Reduce a curve to at most ``max_points`` points, keeping each bucket's min and max.
+
+    The buckets are ``max_points // 2`` runs of equal length from the start; the
+    samples after the last whole bucket are represented by the last sample.
+    """
     n = t.size
     if n <= max_points:
         return t, y
-    buckets = max(1, max_points // 2)
-    size = int(math.ceil(n / buckets))
+    size = _bucket_size(n, max_points)
     m = (n // size) * size
-    yb = y[:m].reshape(-1, size)
-    filled = np.where(np.isnan(yb), np.inf, yb)
-    imin = np.argmin(filled, axis=1)
-    imax = np.argmax(np.where(np.isnan(yb), -np.inf, yb), axis=1)
-    base = np.arange(yb.shape[0]) * size
+    imin, imax = _extremes(y[:m].reshape(-1, size))
+    base = np.arange(m // size) * size
     idx = np.sort(np.concatenate((base + imin, base + imax)))
     if m < n:
         idx = np.concatenate((idx, [n - 1]))
@@ -79,72 +92,174 @@ def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_PLOT_POINTS):
     return t[idx], y[idx]
 
 
+class PlotRows:
+    """The rows of a timeseries fed in blocks that :func:`decimate` would keep of any column.
+
+    For each float column, the rows holding its minimum and maximum in each
+    of :func:`decimate`'s buckets over the whole signal, and the last row:
+    every point the figures draw of a timeseries too long to hold survives
+    (the figures then reduce these rows further with ``decimate``).
+
+    Parameters
+    ----------
+    n_total : int
+        Rows of the whole timeseries.
+    max_points : int
+        As for :func:`decimate`.
+    """
+
+    def __init__(self, n_total: int, max_points: int = MAX_PLOT_POINTS) -> None:
+        self.keep_all = n_total <= max_points
+        self.size = _bucket_size(n_total, max_points)
+        self.full = (n_total // self.size) * self.size
+        self._parts: list = []
+        self._pending = None
+        self._last = None
+
+    def add(self, block) -> None:
+        """Feed the next rows (a DataFrame indexed by row number, in order)."""
+        if self.keep_all:
+            self._parts.append(block)
+            return
+        self._last = block.iloc[-1:]
+        data = block if self._pending is None else pd.concat([self._pending, block])
+        start = int(data.index[0])
+        complete = max(0, (min(int(data.index[-1]) + 1, self.full) - start) // self.size)
+        rows = complete * self.size
+        if complete:
+            head = data.iloc[:rows]
+            base = np.arange(complete) * self.size
+            picks = [base + i for name in head.columns if head[name].dtype.kind == "f"
+                     for i in _extremes(head[name].to_numpy().reshape(complete, self.size))]
+            if picks:
+                self._parts.append(head.iloc[np.unique(np.concatenate(picks))])
+        self._pending = data.iloc[rows:] if start + rows < self.full else None
+
+    def frame(self):
+        """The kept rows, in order, with a fresh RangeIndex."""
+        parts = list(self._parts)
+        if not self.keep_all and self._last is not None:
+            parts.append(self._last)
+        out = pd.concat(parts)
+        return out[~out.index.duplicated()].reset_index(drop=True)
+
+
+def csv_text(ts, header: bool) -> str:
+    """Rows of a timeseries as the text of ``timeseries.csv``.
+
+    The text of ``ts.to_csv(index=False, header=header, float_format="%.9g",
+    lineterminator="\n")``, character for character: floats ``%.9g`` (NaN
+    empty), booleans ``True``/``False``, integers as such; one ``%`` over all
+    rows instead of a call per cell. Other column types go through pandas.
+    """
+    formats, columns = [], []
+    for name in ts.columns:
+        x = ts[name].to_numpy()
+        if x.dtype.kind == "f":
+            if np.isnan(x).any():
+                formats.append("%s")
+                columns.append(["%.9g" % v if v == v else "" for v in x.tolist()])
+                continue
+            formats.append("%.9g")
+        elif x.dtype.kind == "b":
+            formats.append("%s")
+        elif x.dtype.kind in "iu":
+            formats.append("%d")
+        else:
+            return ts.to_csv(index=False, header=header, float_format="%.9g", lineterminator="\n")
+        columns.append(x)
+    cells = np.empty((len(ts), len(columns)), dtype=object)
+    for j, column in enumerate(columns):
+        cells[:, j] = column
+    body = ((",".join(formats) + "\n") * len(ts)) % tuple(cells.ravel().tolist())
+    return ",".join(ts.columns) + "\n" + body if header else body
+
+
+#: Rows formatted at once (a few tens of MB of cell objects and text).
+_CSV_ROWS = 8192
+
+
 # --- writing --------------------------------------------------------------
 
 
-def _fill(directory: Path, analysis, events: Events, summ: dict, timeseries_file=None) -> None:
+def _write_timeseries(path: Path, analysis, plot: PlotRows | None) -> None:
+    """Write ``timeseries.csv`` block by block (flushed to disk), feeding ``plot`` the blocks."""
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        header = True
+        blocks = analysis.timeseries_blocks() if hasattr(analysis, "timeseries_blocks") else [analysis.timeseries]
+        for block in blocks:
+            for row in range(0, len(block), _CSV_ROWS):
+                fh.write(csv_text(block.iloc[row:row + _CSV_ROWS], header))
+                header = False
+            if plot is not None:
+                plot.add(block)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _fill(directory: Path, analysis, events: Events | None, summ: dict | None) -> None:
     """Write every report file into ``directory``, each flushed to disk (``report.html`` last).
 
-    ``timeseries_file``: a complete ``timeseries.csv`` written elsewhere on the
-    same file system, moved in instead of writing ``analysis.timeseries``.
+    ``timeseries.csv`` comes first: a streamed analysis computes its
+    timeseries while it is written (and then has the columns the events and
+    the summary read); its figures get the rows :class:`PlotRows` keeps.
     """
     # Imported here, not at the top: figures draws its curves through this module's decimate.
     from zmp_analysis.reporting import figures as fig
 
-    ts = analysis.timeseries
+    streamed = getattr(analysis, "streamed", False)
+    plot = PlotRows(analysis.n_samples) if streamed else None
+    _write_timeseries(directory / "timeseries.csv", analysis, plot)
+    if events is None:
+        events = analysis.events
+    if summ is None:
+        summ = build_summary(analysis, events)
+    drawn = analysis.with_timeseries(plot.frame()) if streamed else analysis
+    ts = drawn.timeseries
     threshold = float(events.parameters["overshoot_threshold_m"])
     figures = {
         "zmp": fig.fig_zmp(ts, events, threshold),
         "forces": fig.fig_forces(ts, events),
         "roll": fig.fig_roll(ts, events),
-        "support": fig.fig_support(analysis, events, threshold),
+        "support": fig.fig_support(drawn, events, threshold),
     }
     check = getattr(analysis, "filter_check", None)
     if check is not None:
         figures["spectrum"] = fig.fig_spectrum(check, float(events.parameters.get("filtered_threshold_m", 0.005)))
     for key, data in figures.items():
         write_synced(directory / f"{key}.png", data)
-    if timeseries_file is not None:
-        os.replace(timeseries_file, directory / "timeseries.csv")
-    else:
-        with open(directory / "timeseries.csv", "w", encoding="utf-8", newline="") as fh:
-            ts.to_csv(fh, index=False, float_format="%.9g", lineterminator="\n")
-            fh.flush()
-            os.fsync(fh.fileno())
     write_synced(directory / "summary.json", json.dumps(summ, indent=2, allow_nan=False) + "\n")
     write_synced(directory / "report.html", render_report(analysis, events, summ, figures))
 
 
 def write_report(
-    analysis, events: Events, out_dir: Path | str, name: str | None = None, summ: dict | None = None,
-    timeseries_file: Path | str | None = None,
+    analysis, events: Events | None, out_dir: Path | str, name: str | None = None, summ: dict | None = None,
 ) -> Path:
     """Write the report of one analysed log into ``out_dir/<name>/``.
 
     Parameters
     ----------
     analysis : Analysis
-        The analysed log.
-    events : Events
-        From :func:`~zmp_analysis.analysis.events.find_events` on ``analysis``.
+        The analysed log, held or streamed (:func:`~zmp_analysis.analysis.pipeline.analyze`).
+        Its timeseries is written block by block
+        (:meth:`~zmp_analysis.analysis.pipeline.Analysis.timeseries_blocks`),
+        so a streamed one is computed once, while ``timeseries.csv`` is written.
+    events : Events or None
+        From :func:`~zmp_analysis.analysis.events.find_events` on ``analysis``;
+        None: ``analysis.events``, found after the timeseries is written.
     out_dir : path
         Parent directory (created if missing).
     name : str, optional
         Report directory name; default :func:`report_name` (the log's stem).
     summ : dict, optional
         ``build_summary(analysis, events)`` if the caller already has it.
-    timeseries_file : path, optional
-        A complete ``timeseries.csv`` already written in ``out_dir`` (a long
-        log's, written chunk by chunk); it is moved into the report instead of
-        writing ``analysis.timeseries``, which may then be a reduced frame for
-        the figures.
 
     Returns
     -------
     Path
         ``out_dir/<name>/report.html``. Beside it: ``summary.json``,
         ``timeseries.csv`` and the figures ``zmp.png``, ``forces.png``,
-        ``roll.png``, ``support.png``.
+        ``roll.png``, ``support.png`` (and ``spectrum.png`` with a filter check).
 
     Notes
     -----
@@ -160,5 +275,5 @@ def write_report(
     stem = safe_name(name) if name is not None else report_name(analysis)
     target = out_dir / stem
     with atomic_dir(target) as tmp:
-        _fill(tmp, analysis, events, summ if summ is not None else build_summary(analysis, events), timeseries_file)
+        _fill(tmp, analysis, events, summ)
     return target / "report.html"
