@@ -21,13 +21,15 @@ except _metadata.PackageNotFoundError:  # running from a source tree without ins
 
 from zmp_analysis.errors import LogFormatError, ModelError, SimulationError, SolverError, ZmpError
 from zmp_analysis.io.logfile import LogData, read_log, write_log
-from zmp_analysis.model import MassProperties, Part, Robot, load_robot
+from zmp_analysis.model import GRAVITY_M_S2, MassProperties, Part, Robot, load_robot
 from zmp_analysis.dynamics.kinematics import Trajectory, prescribe
 from zmp_analysis.analysis.pipeline import Analysis, AnalysisOptions, analyze
 from zmp_analysis.analysis.events import EventOptions, Events, find_events
 from zmp_analysis.reporting.report import write_report
 from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.reporting.batch import BatchResult, run_batch
+from zmp_analysis.controller.design import design_report
+from zmp_analysis.controller.simulation import SimulationOptions, simulate
 
 __all__ = [
     "__version__",
@@ -43,6 +45,7 @@ __all__ = [
     "Part",
     "Robot",
     "load_robot",
+    "GRAVITY_M_S2",
     "Trajectory",
     "prescribe",
     "Analysis",
@@ -55,4 +58,7 @@ __all__ = [
     "write_report",
     "BatchResult",
     "run_batch",
+    "design_report",
+    "SimulationOptions",
+    "simulate",
 ]

@@ -35,12 +35,12 @@ OPTION_FIELDS = (
     ("rate", "rate_hz"),
     ("seed", "seed"),
 )
-"""Parsed argument -> :class:`~zmp_analysis.controller.simulation.SimulationOptions` field."""
+"""Parsed argument -> :class:`~zmp_analysis.controller.scenarios.SimulationOptions` field."""
 
 
 def build_parser() -> Parser:
     """The parser of ``zmp-analyze simulate``."""
-    from zmp_analysis.controller.simulation import SCENARIOS
+    from zmp_analysis.controller.scenarios import SCENARIOS
 
     p = Parser(prog="zmp-analyze simulate", description="Simulate the closed loop and write a log.",
                epilog=EXIT_CODES_HELP)
@@ -91,8 +91,8 @@ def build_parser() -> Parser:
 
 
 def simulation_options(args):
-    """:class:`~zmp_analysis.controller.simulation.SimulationOptions` from parsed arguments (None = default)."""
-    from zmp_analysis.controller.simulation import SimulationOptions
+    """:class:`~zmp_analysis.controller.scenarios.SimulationOptions` from parsed arguments (None = default)."""
+    from zmp_analysis.controller.scenarios import SimulationOptions
 
     kwargs = {}
     for attr, name in OPTION_FIELDS:
