@@ -31,7 +31,7 @@ def build_parser() -> Parser:
 
 def design_output(report, figures, as_json: bool) -> str:
     """The text ``zmp-analyze design`` prints for ``report`` and the figure paths written."""
-    from zmp_analysis.controller.design import format_design
+    from zmp_analysis.controller.report import format_design
 
     if as_json:
         data = report.to_dict()

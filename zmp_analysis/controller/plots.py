@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from zmp_analysis.controller.design import DesignReport, compensator_tf, plant_tf
+from zmp_analysis.controller.design import compensator_tf, plant_tf
+from zmp_analysis.controller.report import DesignReport
 from zmp_analysis.io.files import write_atomic
 
 if TYPE_CHECKING:
