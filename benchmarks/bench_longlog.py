@@ -18,7 +18,7 @@ C++ included):
    kinematics and solve, ``timeseries.csv`` written chunk by chunk, events,
    summary, figures, HTML), ``--repeats`` times; the same on a tenth of the
    log (memory against length).
-2. Newton–Euler, chunked, the analysis alone (:func:`analyze_long` without
+2. Newton–Euler, chunked, the analysis alone (``analyze(..., chunk_samples=N)`` without
    writing anything), ``--repeats`` times.
 3. Newton–Euler unchunked for comparison (``read_log`` + ``analyze`` +
    ``find_events``, no report), once, if the machine has the memory (it needs

@@ -356,9 +356,9 @@ def test_newton_euler_chunked_equals_one_chunk_12s(turning, robot):
     assert worst < ZMP_TOL_M
 
 
-@pytest.mark.slow
 def test_newton_euler_chunked_equals_one_chunk_60s(turning, robot):
-    # Five varied turns (60 s) in chunks of 8192 (8 chunks), as above.
+    # Five varied turns (60 s) in chunks of 8192 (8 chunks), as above (a few
+    # seconds: not marked slow).
     worst, _whole, chunked = _chunked_against_one_chunk(varied(turning, 5), robot, NE, 8192)
     assert chunked.chunks == 8
     assert worst < ZMP_TOL_M

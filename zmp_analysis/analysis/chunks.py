@@ -72,16 +72,17 @@ __all__ = [
     "grid_size",
 ]
 
-#: Samples kept per chunk of a long log. 2**16 (65.5 s at 1 kHz) keeps a
-#: chunk's working set near 0.2 GB and the overlap's extra kinematics near 10 %
-#: at the default cutoff; larger chunks gain little speed and cost memory.
+#: Samples kept per chunk of a long log: 2**16 (65.5 s at 1 kHz), many times
+#: the overlap at the default cutoff (so the extra kinematics stay a small
+#: share), while one chunk's working set stays small; larger chunks gain
+#: little speed and cost memory (docs/performance.md).
 DEFAULT_CHUNK_SAMPLES = 2**16
 
 #: Logs with more data lines than this are streamed in chunks by ``analyze``
-#: (unless ``chunk_samples`` says otherwise). Held whole, a log costs about
-#: 2 kB per sample at its peak (its text and cells, then the trajectory, the
-#: solver's temporaries and the timeseries); streamed, one chunk's working set
-#: plus the columns events read. The results agree to round-off, so the
+#: (unless ``chunk_samples`` says otherwise). Held whole, a log's memory grows
+#: with its length (its text and cells, then the trajectory, the solver's
+#: temporaries and the timeseries of every sample); streamed, it is one
+#: chunk's working set plus the columns events read (docs/performance.md). The results agree to round-off, so the
 #: threshold only trades memory; below it a log is held, which notebooks want
 #: (the whole timeseries and trajectory at hand).
 LONG_LOG_SAMPLES = 300_000

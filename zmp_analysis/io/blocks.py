@@ -23,8 +23,7 @@ from __future__ import annotations
 import codecs
 import os
 import stat
-import tomllib
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +46,7 @@ from zmp_analysis.io.rules import (
     column_order,
     first_bound_error,
     first_gap_error,
+    load_aliases,
     log_error,
     median_step_error,
     sample_count_error,
@@ -58,7 +58,6 @@ __all__ = [
     "SNIFF_BYTES",
     "MAX_LINE_BYTES",
     "READ_BLOCK_BYTES",
-    "load_aliases",
     "file_error",
     "open_log_file",
     "memory_error",
@@ -86,44 +85,8 @@ MAX_LINE_BYTES = 2**20
 
 
 #: Bytes read per block after the first :data:`SNIFF_BYTES` [B]: a block's text
-#: and cells are the reader's working set (~60 MB at 4 MiB).
+#: and cells are the reader's working set, a small multiple of this.
 READ_BLOCK_BYTES = 4 * 2**20
-
-
-def load_aliases(aliases, label: str) -> dict[str, str]:
-    """Alias map from a mapping or a TOML file with an ``[aliases]`` table (None: no aliases).
-
-    ``label`` is the log file the aliases are for (named in messages about a mapping).
-    """
-    if aliases is None:
-        return {}
-    if isinstance(aliases, (str, os.PathLike)):
-        source = str(aliases)
-        try:
-            with open(aliases, "rb") as fh:
-                document = tomllib.load(fh)
-        except FileNotFoundError:
-            raise log_error(source, "alias file not found") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise log_error(source, f"cannot read alias file: {exc}") from exc
-        except tomllib.TOMLDecodeError as exc:
-            raise log_error(source, f"malformed alias TOML: {exc}") from exc
-        table = document.get("aliases")
-        if not isinstance(table, dict):
-            raise log_error(source, "malformed alias TOML: needs a table [aliases] of "
-                         "name_in_file = \"canonical_name\"")
-    elif isinstance(aliases, Mapping):
-        source, table = f"{label} (aliases argument)", aliases
-    else:
-        raise TypeError(f"aliases must be a mapping or a TOML path, got {type(aliases).__name__}")
-    result = {}
-    for key, value in table.items():
-        if not isinstance(key, str) or not isinstance(value, str) or not value.strip():
-            raise log_error(source, f"alias {key!r} = {value!r}: both sides must be "
-                         "non-empty strings")
-        result[key.strip()] = value.strip()
-    return result
-
 
 
 def file_error(exc: OSError, label: str) -> LogFormatError:

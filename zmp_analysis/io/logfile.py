@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from zmp_analysis.io.blocks import BlockReader, load_aliases, memory_error
+from zmp_analysis.io.blocks import BlockReader, memory_error
 from zmp_analysis.io.csvtext import checked_metadata
 from zmp_analysis.io.files import write_atomic
 from zmp_analysis.io.rules import (
@@ -46,6 +46,7 @@ from zmp_analysis.io.rules import (
     check_values,
     column_order,
     frame_values,
+    load_aliases,
     samples_frame,
 )
 from zmp_analysis.io.units import PhysicalLimits

@@ -17,7 +17,9 @@ table's columns, in the table's order.
 from __future__ import annotations
 
 import math
+import os
 import re
+import tomllib
 from collections.abc import Mapping
 
 import numpy as np
@@ -39,6 +41,7 @@ __all__ = [
     "one_line_text",
     "log_error",
     "RowLocator",
+    "load_aliases",
     "canonical_columns",
     "check_values",
     "sample_count_error",
@@ -128,6 +131,42 @@ class RowLocator:
         if self.row_lines is None:
             return f"index {row}"
         return f"line {self.row_lines[row]}"
+
+
+
+def load_aliases(aliases, label: str) -> dict[str, str]:
+    """Alias map from a mapping or a TOML file with an ``[aliases]`` table (None: no aliases).
+
+    ``label`` is the log file the aliases are for (named in messages about a mapping).
+    """
+    if aliases is None:
+        return {}
+    if isinstance(aliases, (str, os.PathLike)):
+        source = str(aliases)
+        try:
+            with open(aliases, "rb") as fh:
+                document = tomllib.load(fh)
+        except FileNotFoundError:
+            raise log_error(source, "alias file not found") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise log_error(source, f"cannot read alias file: {exc}") from exc
+        except tomllib.TOMLDecodeError as exc:
+            raise log_error(source, f"malformed alias TOML: {exc}") from exc
+        table = document.get("aliases")
+        if not isinstance(table, dict):
+            raise log_error(source, "malformed alias TOML: needs a table [aliases] of "
+                         "name_in_file = \"canonical_name\"")
+    elif isinstance(aliases, Mapping):
+        source, table = f"{label} (aliases argument)", aliases
+    else:
+        raise TypeError(f"aliases must be a mapping or a TOML path, got {type(aliases).__name__}")
+    result = {}
+    for key, value in table.items():
+        if not isinstance(key, str) or not isinstance(value, str) or not value.strip():
+            raise log_error(source, f"alias {key!r} = {value!r}: both sides must be "
+                         "non-empty strings")
+        result[key.strip()] = value.strip()
+    return result
 
 
 
