@@ -177,17 +177,7 @@ def integrate(model: ClosedLoop, inputs, t_grid_fn, n_steps: int, n_sub: int, h:
     out_x = np.empty(n_log)
     out_stuck = np.zeros(n_log, dtype=bool)
     out_sign = np.zeros(n_log)
-    stuck = False
-    sgn = 0.0
-    if friction:
-        if om != 0.0:
-            sgn = math.copysign(1.0, om)
-        else:
-            m0 = model.net_moment(th, om, x, Q[0], R[0], TR[0])
-            if abs(m0) <= fc:
-                stuck = True
-            else:
-                sgn = math.copysign(1.0, m0)
+    stuck, sgn = _initial_contact(model, y0, Q[0], R[0], TR[0]) if friction else (False, 0.0)
     out_th[0], out_om[0], out_x[0], out_stuck[0], out_sign[0] = th, om, x, stuck, sgn
     events = 0
     slip_step, stick_step, net_moment = model.slip_step, model.stick_step, model.net_moment
@@ -218,19 +208,34 @@ def integrate(model: ClosedLoop, inputs, t_grid_fn, n_steps: int, n_sub: int, h:
                 th, om, x, stuck, sgn, n_ev = _advance_events(model, t_grid_fn, i * h, h, (th, om, x), stuck, sgn)
                 events += n_ev
         if not (abs(th) <= fall_limit):
-            t_now = (i + 1) * h
-            if not math.isfinite(th):
-                raise SimulationError(f"simulation diverged (roll is not finite) at t = {t_now:.4f} s")
-            raise SimulationError(
-                f"robot falls: |roll| = {math.degrees(abs(th)):.1f} deg exceeds the fall limit "
-                f"{math.degrees(fall_limit):.1f} deg at t = {t_now:.4f} s (roll {th:.4f} rad); "
-                "the closed loop is unstable"
-            )
+            raise _fall_error(th, (i + 1) * h, fall_limit)
         if (i + 1) % n_sub == 0:
             out_th[k_log], out_om[k_log], out_x[k_log] = th, om, x
             out_stuck[k_log], out_sign[k_log] = stuck, sgn
             k_log += 1
     return out_th, out_om, out_x, out_stuck, out_sign, events
+
+
+def _initial_contact(model: ClosedLoop, y0, q: float, r: float, tr: float) -> tuple[bool, float]:
+    """Whether the body starts stuck, and the sign of its slip (0 while stuck), from the state ``y0``."""
+    th, om, x = y0
+    if om != 0.0:
+        return False, math.copysign(1.0, om)
+    m0 = model.net_moment(th, om, x, q, r, tr)
+    if abs(m0) <= model.fc:
+        return True, 0.0
+    return False, math.copysign(1.0, m0)
+
+
+def _fall_error(th: float, t_s: float, fall_limit: float) -> SimulationError:
+    """The error for a roll ``th`` [rad] beyond ``fall_limit`` [rad] (or not finite) at ``t_s`` [s]."""
+    if not math.isfinite(th):
+        return SimulationError(f"simulation diverged (roll is not finite) at t = {t_s:.4f} s")
+    return SimulationError(
+        f"robot falls: |roll| = {math.degrees(abs(th)):.1f} deg exceeds the fall limit "
+        f"{math.degrees(fall_limit):.1f} deg at t = {t_s:.4f} s (roll {th:.4f} rad); "
+        "the closed loop is unstable"
+    )
 
 
 def _advance_events(model: ClosedLoop, t_grid_fn, t0: float, h: float, y, stuck: bool, sgn: float):
