@@ -18,7 +18,8 @@ from scipy.optimize import brentq
 
 from zmp_analysis.controller import simulation as zs
 from zmp_analysis.cli.app import main as cli_main
-from zmp_analysis.controller.design import PlantParameters, stick_band_rad
+from zmp_analysis.controller.design import stick_band_rad
+from zmp_analysis.controller.parameters import PlantParameters
 from zmp_analysis.errors import SimulationError
 from zmp_analysis.io.logfile import read_log
 
