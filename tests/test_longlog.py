@@ -538,6 +538,27 @@ def test_block_reader_is_read_log(varied_csv):
     pd.testing.assert_frame_equal(got, ref, check_exact=True)
 
 
+def test_numbers_read_as_python_float_reads_them(tmp_path):
+    # Plain numeric rows are parsed at once by pandas' C reader, others cell by
+    # cell. Reference: float() of each cell's text. Fails if any value differs
+    # in a bit (a conversion that is not correctly rounded), whatever the
+    # spelling (repr, 17 and 25 digits, fixed point, leading '+', '.5', '1.'),
+    # or if a row that needs the cell-by-cell path (a space) reads differently.
+    rng = np.random.default_rng(11)
+    x = rng.normal(size=3000) * 10.0 ** rng.integers(-30, 30, 3000)
+    spell = [repr, lambda v: "%.17g" % v, lambda v: "%.25e" % v, lambda v: "%.9f" % v,
+             lambda v: ("+" if v >= 0 else "") + repr(v), lambda v: repr(v).replace("0.", ".", 1)]
+    cells = [spell[k % len(spell)](float(v)) for k, v in enumerate(x)]
+    cells[7], cells[8] = "1.", ".5"
+    lines = ["time_s,roll_rad,wheel_left_rad_s,wheel_right_rad_s"]
+    lines += [f"{k * 1e-3!r},{c},0,0" if k != 2500 else f"{k * 1e-3!r}, {c},0,0" for k, c in enumerate(cells)]
+    path = tmp_path / "spellings.csv"
+    path.write_text("\n".join(lines) + "\n")
+    got = read_log(path).samples["roll_rad"].to_numpy()
+    ref = np.array([float(c) for c in cells])
+    assert np.array_equal(got.view(np.uint64), ref.view(np.uint64))
+
+
 # --- outputs ------------------------------------------------------------------
 
 

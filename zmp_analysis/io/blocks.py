@@ -21,6 +21,7 @@ again block by block, for analyses in bounded memory.
 from __future__ import annotations
 
 import codecs
+import io
 import os
 import stat
 from collections.abc import Callable, Iterator
@@ -289,6 +290,13 @@ def text_blocks(path, label: str, check: ByteCheck, block_bytes: int = READ_BLOC
             rest = buf[cut + 1:]
 
 
+#: The bytes of the rows :class:`BlockReader` parses with pandas' C reader.
+_PLAIN_BYTES = b"0123456789eE+-.,\n"
+
+#: pandas' correctly rounded float conversion: the default from pandas 3 on.
+_FLOAT_OPTIONS = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+
+
 class BlockReader:
     """One validated pass over a log file, block by block.
 
@@ -388,32 +396,80 @@ class BlockReader:
         if not kept:
             return None
         rows = RowLocator(self.label, self._header_line, row_lines, self.n_samples)
-        cells = split_cells(kept, rows, self._names)
-        check_ragged(cells, self._names, rows)
-        values, columns = numeric_values(cells, self._names, self._plan, rows)
-        self._check(values, columns, rows)
+        values = self._plain_values(kept)
+        if values is not None and self._passes(values, rows):
+            last_cells = dict(zip(self._names, kept[-1].split(",")))
+        else:
+            # The cell-by-cell path: it finds the problem and words its message.
+            cells = split_cells(kept, rows, self._names)
+            check_ragged(cells, self._names, rows)
+            values, columns = numeric_values(cells, self._names, self._plan, rows)
+            self._check(values, columns, rows)
+            last_cells = {s: column[-1] for s, column in columns.items()}
         if not self.n_samples:
             self._first_line = row_lines[0]
         self.n_samples += len(kept)
         self._prev_line = row_lines[-1]
-        self._prev = ({c: float(v[-1]) for c, v in values.items()},
-                      {s: cells_of[-1] for s, cells_of in columns.items()})
+        self._prev = ({c: float(v[-1]) for c, v in values.items()}, last_cells)
         if self._limits is not None:
             self._times.append(values["time_s"])
         return samples_frame(self._plan, values)
 
+    def _plain_values(self, kept: list[str]) -> dict[str, np.ndarray] | None:
+        """SI values of rows of plain numbers only, parsed at once by pandas' C reader; else None.
+
+        Only rows whose text holds nothing but digits, signs, points, ``e``,
+        commas and line breaks are parsed this way, each row of the header's
+        width; the C reader refuses every such cell ``float()`` refuses, and
+        its conversion is correctly rounded like ``float()``'s, so the values
+        are those of the cell-by-cell path bit for bit (a test compares them).
+        Anything else (quotes, blanks, spaces, other spellings, a parse error)
+        is left to that path.
+        """
+        text = "\n".join(kept)
+        if not text.isascii() or text.encode("ascii").translate(None, _PLAIN_BYTES):
+            return None
+        try:
+            frame = pd.read_csv(io.StringIO(text), header=None, dtype=np.float64, na_filter=False, engine="c",
+                                **_FLOAT_OPTIONS)
+        except ValueError:  # the C reader's parse errors (ParserError is a ValueError)
+            return None
+        if frame.shape != (len(kept), len(self._names)):
+            return None
+        return {canonical: unit.to_si(frame.iloc[:, position].to_numpy(dtype=np.float64, copy=True))
+                for position, (_source, canonical, unit) in enumerate(self._plan)}
+
+    def _extended(self, values: dict[str, np.ndarray], cells: dict[str, tuple[str, ...]] | None,
+                  rows: RowLocator):
+        """Values, cells and rows of a block with the previous block's last row in front.
+
+        The step across the boundary is then checked (and named) like any other.
+        """
+        if self._prev is None:
+            return values, cells, rows
+        prev_values, prev_cells = self._prev
+        ext_values = {c: np.concatenate(([prev_values[c]], v)) for c, v in values.items()}
+        ext_cells = None if cells is None else {s: (prev_cells[s],) + col for s, col in cells.items()}
+        ext_rows = RowLocator(self.label, self._header_line, [self._prev_line] + rows.row_lines,
+                              rows.first_row - 1)
+        return ext_values, ext_cells, ext_rows
+
+    def _passes(self, values: dict[str, np.ndarray], rows: RowLocator) -> bool:
+        """True if a block's values pass every check and hold no limit error yet to be noted."""
+        ext_values, _cells, ext_rows = self._extended(values, None, rows)
+        try:
+            check_values(self._plan, ext_values, ext_rows, 1)
+        except LogFormatError:
+            return False
+        if self._limits is None:
+            return True
+        if self._gap is None and first_gap_error(self._plan, ext_values, ext_rows, self._limits) is not None:
+            return False
+        return self._bound is not None or first_bound_error(self._plan, values, rows, self._limits) is None
+
     def _check(self, values: dict[str, np.ndarray], cells: dict[str, tuple[str, ...]], rows: RowLocator) -> None:
         """Finite values and time order (from the previous block's last row on); note the first limit errors."""
-        if self._prev is None:
-            ext_values, ext_cells, ext_rows = values, cells, rows
-        else:
-            # The previous block's last row in front: the step across the boundary
-            # is checked (and named) like any other.
-            prev_values, prev_cells = self._prev
-            ext_values = {c: np.concatenate(([prev_values[c]], v)) for c, v in values.items()}
-            ext_cells = {s: (prev_cells[s],) + col for s, col in cells.items()}
-            ext_rows = RowLocator(self.label, self._header_line, [self._prev_line] + rows.row_lines,
-                                  rows.first_row - 1)
+        ext_values, ext_cells, ext_rows = self._extended(values, cells, rows)
         check_values(self._plan, ext_values, ext_rows, 1, cells=ext_cells)
         if self._limits is not None:
             if self._gap is None:
