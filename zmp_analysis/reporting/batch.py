@@ -284,6 +284,7 @@ def run_batch(
         are stopped, unfinished reports' temporaries removed, and no index
         written.
     """
+    # Long by its docstring (the batch's whole contract); the steps are _plan and _collect.
     out, files, names, options, tasks = _plan(paths, out_dir, options, jobs, scheduler, robot_path)
     # A cluster is checked before anything is created: a batch that cannot
     # start leaves no empty output directory behind.
