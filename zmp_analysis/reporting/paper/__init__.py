@@ -30,7 +30,7 @@ What each section runs:
   with its defaults, once as it is and once with ``dither=True,
   friction_comp=True``; the parameters used are read back from the log header.
 - Figs. 14–15 and 18: the ``turning`` scenario with the options of the bundled
-  ``logs/turning_default.csv`` (:data:`zmp_analysis.controller.simulation.BUNDLED_LOGS`),
+  ``logs/turning_default.csv`` (:data:`zmp_analysis.controller.scenarios.BUNDLED_LOGS`),
   analysed by :func:`zmp_analysis.analysis.pipeline.analyze` and
   :func:`zmp_analysis.analysis.events.find_events`.
 """

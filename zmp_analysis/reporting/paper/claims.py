@@ -35,8 +35,8 @@ PAPER = {
 
 
 def paper_plant():
-    """The paper's plant (Section 4.2) as :class:`~zmp_analysis.controller.design.PlantParameters`."""
-    from zmp_analysis.controller.design import PlantParameters
+    """The paper's plant (Section 4.2) as :class:`~zmp_analysis.controller.parameters.PlantParameters`."""
+    from zmp_analysis.controller.parameters import PlantParameters
 
     return PlantParameters(
         roll_inertia_kgm2=PAPER["roll_inertia_kgm2"], mass_kg=PAPER["mass_kg"], com_height_m=PAPER["com_height_m"]

@@ -74,10 +74,11 @@ def design_sections() -> list[Section]:
 
 def _design() -> _Design:
     from zmp_analysis.controller import design as control
+    from zmp_analysis.controller.parameters import ControllerParameters, preset
 
     plant = paper_plant()
-    printed = control.ControllerParameters.from_hz(PAPER["kc_Nm_s_rad"], PAPER["w1_hz"], PAPER["w2_hz"])
-    default = control.preset("default")
+    printed = ControllerParameters.from_hz(PAPER["kc_Nm_s_rad"], PAPER["w1_hz"], PAPER["w2_hz"])
+    default = preset("default")
     reports = {"printed": control.design_report(printed, plant), "default": control.design_report(default, plant)}
     labels = {
         "printed": f"printed (Kc = {printed.kc_Nm_s_rad:g})",
@@ -434,7 +435,8 @@ def _range(rng) -> str:
 def _printed_controller_falls(printed) -> dict:
     """Simulate the turn with the printed compensator; the robot is expected to fall."""
     from zmp_analysis.errors import SimulationError
-    from zmp_analysis.controller.simulation import SimulationOptions, simulate_core
+    from zmp_analysis.controller.scenarios import SimulationOptions
+    from zmp_analysis.controller.simulation import simulate_core
 
     opts = SimulationOptions(
         preset="paper", kc_Nm_s_rad=printed.kc_Nm_s_rad, w1_hz=printed.w1_hz, w2_hz=printed.w2_hz, rate_hz=100.0

@@ -4,7 +4,7 @@
   with its defaults, once as it is and once with ``dither=True,
   friction_comp=True``; the parameters used are read back from the log header.
 - Figs. 14–15 and 18: the ``turning`` scenario with the options of the bundled
-  ``logs/turning_default.csv`` (:data:`zmp_analysis.controller.simulation.BUNDLED_LOGS`),
+  ``logs/turning_default.csv`` (:data:`zmp_analysis.controller.scenarios.BUNDLED_LOGS`),
   analysed by :func:`zmp_analysis.analysis.pipeline.analyze` and
   :func:`zmp_analysis.analysis.events.find_events`.
 """
@@ -99,7 +99,8 @@ def _friction_figure(log, title: str, tau_lp: np.ndarray, extrema: np.ndarray, s
 
 def friction_sections(robot) -> list[Section]:
     """Figs. 12–13: the friction scenario without, then with dither and compensation."""
-    from zmp_analysis.controller.simulation import SimulationOptions, simulate
+    from zmp_analysis.controller.scenarios import SimulationOptions
+    from zmp_analysis.controller.simulation import simulate
 
     # The scenario's own defaults; only the log rate is chosen here (modest, for speed).
     plain = simulate("friction", SimulationOptions(rate_hz=500.0), robot)
@@ -224,7 +225,8 @@ def _fig13_claims(t, roll, tau, tau_lp, fc: float, second_half, numbers: dict):
 
 
 def _turning_log(robot):
-    from zmp_analysis.controller.simulation import BUNDLED_LOGS, SimulationOptions, simulate
+    from zmp_analysis.controller.scenarios import BUNDLED_LOGS, SimulationOptions
+    from zmp_analysis.controller.simulation import simulate
 
     scenario, options = BUNDLED_LOGS.get("turning_default.csv", ("turning", SimulationOptions()))
     return simulate(scenario, options, robot)
@@ -348,7 +350,7 @@ def _fig14(run: _TurnRun) -> Section:
 
 def _fig15(run: _TurnRun) -> Section:
     """Fig. 15: roll and τ during the turn against the balancing lean θ*."""
-    from zmp_analysis.controller.design import PlantParameters
+    from zmp_analysis.controller.parameters import PlantParameters
 
     robot, s, t, meta, window = run.robot, run.s, run.t, run.meta, run.window
     plant = PlantParameters.from_robot(robot)
