@@ -71,12 +71,16 @@ class ClosedLoop:
         tau = self.cc * x + self.dc * (r - om) + self.kp * (tr - th) + self.kd * (r - om) + self.comp(om)
         return tau + self.hmg * math.sin(th) + q * math.cos(th)
 
-    def slip_step(self, th, om, x, h, q0, r0, tr0, q1, r1, tr1, q2, r2, tr2, ff):
+    def slip_step(self, y, h, stages, ff):
         """One RK4 step while slipping with friction moment ``ff`` [N m] (constant over the step).
 
+        ``y`` is the state (θ [rad], θ̇ [rad/s], x); ``stages`` holds the inputs
+        ``(q [N m], r [rad/s], θ_ref [rad])`` at the step's start, middle and end.
         The compensation τ_c(θ̇) of Eq. 10 is evaluated at every stage: it is a
         continuous function of the state, so RK4 integrates it like any other term.
         """
+        th, om, x = y
+        (q0, r0, tr0), (q1, r1, tr1), (q2, r2, tr2) = stages
         J, hmg, ac, bc, cc, de, kp = self.J, self.hmg, self.ac, self.bc, self.cc, self.dc + self.kd, self.kp
         sin, cos = math.sin, math.cos
         comp_on, cm, ck = self.comp_on, self.comp_max, self.comp_slope
@@ -168,6 +172,7 @@ def integrate(model: ClosedLoop, inputs, t_grid_fn, n_steps: int, n_sub: int, h:
         The roll leaves the fall limit or is not finite.
     """
     Q, R, TR = inputs  # lists on the half-step grid, length 2 n_steps + 1
+    S = list(zip(Q, R, TR))
     th, om, x = y0
     fc = model.fc
     friction = fc > 0.0 or model.comp_on  # the event path also locates the kinks of Eq. 10
@@ -186,16 +191,11 @@ def integrate(model: ClosedLoop, inputs, t_grid_fn, n_steps: int, n_sub: int, h:
     for i in range(n_steps):
         j = 2 * i
         if not friction:
-            th, om, x = slip_step(
-                th, om, x, h, Q[j], R[j], TR[j], Q[j + 1], R[j + 1], TR[j + 1], Q[j + 2], R[j + 2], TR[j + 2], 0.0
-            )
+            th, om, x = slip_step((th, om, x), h, (S[j], S[j + 1], S[j + 2]), 0.0)
         else:
             fast = False
             if not stuck:
-                trial = slip_step(
-                    th, om, x, h, Q[j], R[j], TR[j], Q[j + 1], R[j + 1], TR[j + 1], Q[j + 2], R[j + 2], TR[j + 2],
-                    model.slip_moment(sgn),
-                )
+                trial = slip_step((th, om, x), h, (S[j], S[j + 1], S[j + 2]), model.slip_moment(sgn))
                 if sgn * trial[1] > 0.0 and (not comp_on or comp_region(trial[1]) == comp_region(om)):
                     th, om, x = trial
                     fast = True
@@ -280,9 +280,7 @@ def _advance_events(model: ClosedLoop, t_grid_fn, t0: float, h: float, y, stuck:
 
         def slip_to(dt, sgn=sgn):
             q, r, tr = inp(t_a, dt)
-            return model.slip_step(
-                th, om, x, dt, q[0], r[0], tr[0], q[1], r[1], tr[1], q[2], r[2], tr[2], model.slip_moment(sgn)
-            )
+            return model.slip_step((th, om, x), dt, tuple(zip(q, r, tr)), model.slip_moment(sgn))
 
         end = slip_to(t_b - t_a)
         reg_a, reg_b = model.comp_region(om), model.comp_region(end[1])
