@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from zmp_analysis.cli.common import EXIT_CODES_HELP, Parser, add_robot_option
@@ -28,6 +29,21 @@ def run(argv) -> int:
     """Run ``zmp-analyze paper`` on ``argv``; returns the exit code."""
     args = build_parser().parse_args(argv)
 
-    from zmp_analysis.reporting import paper
+    from zmp_analysis.reporting.paper import build_paper, write_paper
 
-    return paper.run_cli(args)
+    command = "zmp-analyze paper --out " + str(args.out)
+    if args.solver != "newton-euler":
+        command += f" --solver {args.solver}"
+    if args.robot:
+        command += f" --robot {args.robot}"
+    tty = sys.stderr.isatty()
+
+    def progress(line: str) -> None:
+        if tty:
+            print(f"zmp-analyze paper: {line}", file=sys.stderr)
+
+    rep = build_paper(solver=args.solver, robot=args.robot, command=command, progress=progress)
+    path = write_paper(rep, args.out)
+    n_ok = sum(1 for _s, c in rep.claims if c.agree)
+    print(f"wrote {path}: {len(rep.sections)} figures, {n_ok} of {len(rep.claims)} claims agree")
+    return 0

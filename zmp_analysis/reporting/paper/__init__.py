@@ -36,7 +36,7 @@ What each section runs:
 """
 
 from zmp_analysis.reporting.paper.claims import PAPER_PLANT, Claim, PaperReproduction, Section
-from zmp_analysis.reporting.paper.page import build_paper, render_html, run_cli, write_paper
+from zmp_analysis.reporting.paper.page import build_paper, render_html, write_paper
 
 __all__ = [
     "PAPER_PLANT",
@@ -46,5 +46,4 @@ __all__ = [
     "build_paper",
     "render_html",
     "write_paper",
-    "run_cli",
 ]

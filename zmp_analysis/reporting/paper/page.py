@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import base64
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,7 @@ from zmp_analysis.reporting.paper.claims import PaperReproduction
 from zmp_analysis.reporting.paper.design import design_sections
 from zmp_analysis.reporting.paper.experiments import friction_sections, turn_sections
 
-__all__ = ["build_paper", "render_html", "run_cli", "write_paper"]
+__all__ = ["build_paper", "render_html", "write_paper"]
 
 
 def build_paper(solver: str = "newton-euler", robot=None, command: str | None = None, progress=None):
@@ -107,22 +106,3 @@ def write_paper(rep: PaperReproduction, out_dir) -> Path:
     write_atomic(out / "paper.json", json.dumps(rep.to_dict(), indent=2, allow_nan=False, ensure_ascii=False) + "\n")
     return write_atomic(out / "paper.html", render_html(rep))
 
-
-def run_cli(args) -> int:
-    """``zmp-analyze paper`` from parsed arguments (``out``, ``solver``, ``robot``); returns 0."""
-    command = "zmp-analyze paper --out " + str(args.out)
-    if args.solver != "newton-euler":
-        command += f" --solver {args.solver}"
-    if getattr(args, "robot", None):
-        command += f" --robot {args.robot}"
-    tty = sys.stderr.isatty()
-
-    def progress(line: str) -> None:
-        if tty:
-            print(f"zmp-analyze paper: {line}", file=sys.stderr)
-
-    rep = build_paper(solver=args.solver, robot=getattr(args, "robot", None), command=command, progress=progress)
-    path = write_paper(rep, args.out)
-    n_ok = sum(1 for _s, c in rep.claims if c.agree)
-    print(f"wrote {path}: {len(rep.sections)} figures, {n_ok} of {len(rep.claims)} claims agree")
-    return 0
