@@ -26,8 +26,8 @@ import pandas as pd
 import pytest
 
 from zmp_analysis.cli.app import main
-from zmp_analysis.errors import LogFormatError
 from zmp_analysis.dynamics.kinematics import DEFAULT_CUTOFF_HZ
+from zmp_analysis.errors import LogFormatError
 from zmp_analysis.io import (
     MAX_ABS_ROLL_RAD,
     MAX_ABS_WHEEL_RATE_RAD_S,
@@ -38,6 +38,7 @@ from zmp_analysis.io import (
     read_log,
     write_log,
 )
+from zmp_analysis.io.units import GAP_REFERENCE_CUTOFF_HZ
 from zmp_analysis.model import bundled_robot_path, load_robot
 from cli_command import cli_command
 
@@ -143,7 +144,7 @@ _LAST_PART_MASS_KEY = "'mass_kg'" if "mass_kg" in _LAST_PART else "'density_kg_m
 # --- the corpus: case, how to build it, pieces the one-line message must contain -----
 
 CASES = [
-    # malformed CSV (README, Log format)
+    # malformed CSV (docs/log_format.md)
     ("missing_required_column", _fixture("missing_required_column.csv"),
      ["line 3 (header)", "missing required column(s) wheel_right_rad_s",
       "found columns: time_s, roll_rad, wheel_left_rad_s, actuator_left_m"]),
@@ -464,9 +465,11 @@ def test_time_step_limits_are_where_the_constants_say():
         LogData.from_frame(with_gap(MAX_TIME_STEP_S * 1.001), limits=PhysicalLimits())
 
 
-def test_gap_limit_is_half_the_period_of_the_default_cutoff():
-    # Fails if the documented gap limit drifts from the filter it is derived from.
-    assert MAX_TIME_STEP_S == pytest.approx(0.5 / DEFAULT_CUTOFF_HZ, rel=1e-12)
+def test_io_restates_the_kinematics_default_cutoff():
+    # The io layer may not import dynamics, so it restates the kinematics' default
+    # cutoff its default gap limit (MAX_TIME_STEP_S) is derived from. Fails if the two
+    # drift apart; the derivation itself is checked by the limits' tests around this.
+    assert GAP_REFERENCE_CUTOFF_HZ == DEFAULT_CUTOFF_HZ
 
 
 def test_cli_gap_limit_follows_the_cutoff(tmp_path, capsys):
@@ -547,11 +550,13 @@ def test_batch_and_api_apply_the_physical_limits(tmp_path):
 _CLI_IN_CHILD = """
 import json, resource, subprocess, sys
 timing, args = sys.argv[1], json.loads(sys.argv[2])
-grandchild = ("import json, sys, time\\n"
+grandchild = ("import json, sys\\n"
               "from zmp_analysis.cli.app import main\\n"
-              "begin = time.perf_counter()\\n"
+              "def rchar():\\n"
+              "    return int(open('/proc/self/io').read().split('rchar:')[1].split()[0])\\n"
+              "begin = rchar()\\n"
               "code = main(sys.argv[2:])\\n"
-              "open(sys.argv[1], 'w').write(json.dumps(time.perf_counter() - begin))\\n"
+              "open(sys.argv[1], 'w').write(json.dumps(rchar() - begin))\\n"
               "sys.exit(code)\\n")
 proc = subprocess.run([sys.executable, "-c", grandchild, timing, *args], capture_output=True, text=True,
                       timeout=120)
@@ -561,18 +566,30 @@ print(json.dumps({"code": proc.returncode, "out": proc.stdout, "err": proc.stder
 
 
 def _measured_cli(args, timing: Path) -> dict:
-    """cli.main(args) in a grandchild: exit code, output, seconds in main() and peak RSS [MB].
+    """cli.main(args) in a grandchild: exit code, output, bytes main() read and peak RSS [MB].
 
     The child runs only that one process, so RUSAGE_CHILDREN is the grandchild's own
-    peak, not that of an earlier subprocess of the test session. main() is timed
-    after the imports, which take 1-5 s on a loaded machine whatever the input.
+    peak, not that of an earlier subprocess of the test run. The bytes read are the
+    grandchild's ``rchar`` (/proc/self/io: every byte read() returned) during main(),
+    after the imports.
     """
     proc = subprocess.run([sys.executable, "-c", _CLI_IN_CHILD, str(timing), json.dumps([str(a) for a in args])],
                           capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
     run = json.loads(proc.stdout)
-    run["seconds"] = json.loads(timing.read_text())
+    run["bytes_read"] = json.loads(timing.read_text())
     return run
+
+
+def _bytes_read() -> int:
+    """Bytes this process has read so far (``rchar`` of /proc/self/io)."""
+    return int(Path("/proc/self/io").read_text().split("rchar:")[1].split()[0])
+
+
+#: Most a refusal of the 2 GB files below may read [B]: the first SNIFF_BYTES and a
+#: few blocks of at most 8 MB, plus modules imported on first use. Reading the file
+#: whole, or scanning it for line breaks, reads all 2048 MB.
+_REFUSAL_READ_LIMIT = 64 * 2**20
 
 
 def _sparse_nul_file(path: Path, size: int, head: bytes = b"") -> Path:
@@ -607,17 +624,17 @@ def test_2gb_of_nul_bytes_is_refused_quickly_in_bounded_memory(tmp_path, head, c
     # died), alone or after the first lines of a log. Reading it whole took 4.3 GB and
     # 11 s per 4 GB before a "binary file" message, or a MemoryError traceback. Fails
     # unless the CLI exits 2 with one line naming the file and the first NUL byte
-    # (offset = length of the head), main() returns in under 5 s (counting the lines of
-    # 2 GB of page cache alone took 2-7 s here; the refusal ~0.2 s) and the process
-    # peaks under 600 MB RSS: the imports take ~150 MB and the reader a few blocks of
-    # at most 8 MB, while holding the file would take 2048 MB for its bytes alone.
+    # (offset = length of the head), main() reads at most _REFUSAL_READ_LIMIT of it
+    # (the work is bounded by what is read, whatever the machine's load) and the
+    # process peaks under 600 MB RSS: the imports take ~150 MB and the reader a few
+    # blocks of at most 8 MB, while holding the file would take 2048 MB for its bytes alone.
     path = _sparse_nul_file(tmp_path / "zeros.csv", 2 * 2**30, head)
     extra = ["--chunk-samples", "1000"] if chunked else []
     run = _measured_cli([path, "--solver", "newton-euler", "--out", tmp_path / "out", *extra],
                         tmp_path / "timing.json")
     _check_one_line(run["code"], run["out"], run["err"], path,
                     [f"binary file (NUL byte at byte offset {len(head)}), not a CSV log"])
-    assert run["seconds"] < 5.0, run
+    assert run["bytes_read"] < _REFUSAL_READ_LIMIT, run
     assert run["maxrss_mb"] < 600, run
     assert not (tmp_path / "out").exists()
 
@@ -627,14 +644,12 @@ def test_2gb_of_nul_bytes_is_refused_quickly_in_bounded_memory(tmp_path, head, c
 def test_2gb_of_nul_bytes_in_process(tmp_path, capsys, head, chunked):
     # The same file through main() in this process, both reading paths (the
     # subprocess variant above also measures memory). Fails unless it is refused
-    # with one line in under 5 s (reading it whole takes longer, see above).
-    import time
-
+    # with one line after reading at most _REFUSAL_READ_LIMIT of its 2048 MB.
     path = _sparse_nul_file(tmp_path / "zeros.csv", 2 * 2**30, head)
     extra = ["--chunk-samples", "1000"] if chunked else []
-    begin = time.perf_counter()
+    begin = _bytes_read()
     proc = _run_in_process([path, "--solver", "newton-euler", "--out", tmp_path / "out", *extra], capsys)
-    assert time.perf_counter() - begin < 5.0
+    assert _bytes_read() - begin < _REFUSAL_READ_LIMIT
     _check_one_line(proc.returncode, proc.stdout, proc.stderr, path,
                     [f"binary file (NUL byte at byte offset {len(head)}), not a CSV log"])
 
