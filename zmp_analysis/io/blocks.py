@@ -548,7 +548,6 @@ class LogStream:
         self.path = Path(self.label)
         self._aliases = load_aliases(aliases, self.label)
         self._min_samples = min_samples
-        self._limits = limits
         self._block_bytes = int(block_bytes)
         try:
             self._signature = self._stat()
@@ -556,7 +555,7 @@ class LogStream:
             raise file_error(exc, self.label) from None
         size = self._signature[0]
         report = None if progress is None else (lambda done: progress(min(1.0, done / size) if size else 1.0))
-        reader = self._reader(report)
+        reader = self._reader(report, limits)
         wanted = ("time_s", *keep_columns)
         parts: dict[str, list[np.ndarray]] = {}
         try:
@@ -574,8 +573,8 @@ class LogStream:
         self.n_samples = reader.n_samples
         self.kept = pd.DataFrame({name: np.concatenate(p) for name, p in parts.items()}, copy=False)
 
-    def _reader(self, progress=None) -> BlockReader:
-        return BlockReader(self.path, self._aliases, self._min_samples, self._limits, self._block_bytes,
+    def _reader(self, progress=None, limits: PhysicalLimits | None = None) -> BlockReader:
+        return BlockReader(self.path, self._aliases, self._min_samples, limits, self._block_bytes,
                            size_limit=self._signature[0], progress=progress)
 
     def _stat(self) -> tuple[int, int]:
@@ -632,6 +631,7 @@ class LogStream:
         """
         self._refuse_if_changed()
         rows = 0
+        # The limits held at the validation; an unchanged file keeps them.
         frames = iter(self._reader())
         while True:
             try:
