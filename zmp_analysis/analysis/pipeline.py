@@ -11,7 +11,7 @@ Every log goes through the same chunked computation
 (:mod:`zmp_analysis.analysis.chunks`). A log held in memory is one chunk: its
 :class:`Analysis` holds the whole timeseries and trajectory. A long log (more
 than :data:`~zmp_analysis.analysis.chunks.LONG_LOG_SAMPLES` lines, or any log
-given ``chunk_samples``) is streamed: the file is validated block by block
+longer than the ``chunk_samples`` it is given) is streamed: a file is validated block by block
 (:class:`~zmp_analysis.io.blocks.LogStream`), and its :class:`Analysis` holds a
 handle that computes the timeseries chunk by chunk each time it is iterated
 (:meth:`Analysis.timeseries_blocks`), keeping only the columns events and the
