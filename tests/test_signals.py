@@ -1,10 +1,12 @@
 """Interrupts: Ctrl-C, SIGTERM, SIGHUP and a killed parent end the whole process tree.
 
-Every case runs the real ``zmp-analyze`` in its own session, records the
+Every case runs the real ``zmp-analyze`` as the leader of its own process group, records the
 processes it starts (psutil, by pid and start time, so that a reused pid is
 not mistaken for a survivor), sends the signal and checks that nothing of the
 run is alive shortly after, that the exit status and the single stderr line
-are right, and that nothing half-written is left in ``--out``.
+are right, and that nothing half-written is left in ``--out``. Those cases
+are marked ``slow`` (each runs a real batch or replay for seconds); the default
+run keeps the in-process case of a worker's set-up.
 """
 
 import os
@@ -44,7 +46,7 @@ def _default_sigint():
 
 
 class _Run:
-    """A ``zmp-analyze`` run in its own session, with the processes it started."""
+    """A ``zmp-analyze`` run leading its own process group, with the processes it started."""
 
     def __init__(self, args):
         self.proc = subprocess.Popen(
