@@ -38,7 +38,6 @@ from zmp_analysis.io import (
     read_log,
     write_log,
 )
-from zmp_analysis.io.units import GAP_REFERENCE_CUTOFF_HZ
 from zmp_analysis.model import bundled_robot_path, load_robot
 from cli_command import cli_command
 
@@ -465,11 +464,22 @@ def test_time_step_limits_are_where_the_constants_say():
         LogData.from_frame(with_gap(MAX_TIME_STEP_S * 1.001), limits=PhysicalLimits())
 
 
-def test_io_restates_the_kinematics_default_cutoff():
+def test_default_gap_limit_is_half_the_period_of_the_default_cutoff():
     # The io layer may not import dynamics, so it restates the kinematics' default
-    # cutoff its default gap limit (MAX_TIME_STEP_S) is derived from. Fails if the two
-    # drift apart; the derivation itself is checked by the limits' tests around this.
-    assert GAP_REFERENCE_CUTOFF_HZ == DEFAULT_CUTOFF_HZ
+    # cutoff its default gap limit is derived from. Reference: half the period of
+    # kinematics.DEFAULT_CUTOFF_HZ, computed here. Fails if the default limits
+    # refuse a gap just below it or accept one just above (the two cutoffs drifted
+    # apart, or the derivation changed).
+    half_period_s = 0.5 / DEFAULT_CUTOFF_HZ
+
+    def with_gap(gap_s):
+        frame = _log_frame(step_s=0.001)
+        frame.loc[100:, "time_s"] = 0.099 + gap_s + 0.001 * np.arange(100)
+        return frame
+
+    LogData.from_frame(with_gap(half_period_s * (1 - 1e-6)), limits=PhysicalLimits())
+    with pytest.raises(LogFormatError, match=r"index 100, column 'time_s': time gap"):
+        LogData.from_frame(with_gap(half_period_s * (1 + 1e-6)), limits=PhysicalLimits())
 
 
 def test_cli_gap_limit_follows_the_cutoff(tmp_path, capsys):
