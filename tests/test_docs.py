@@ -70,3 +70,16 @@ def test_docs_index_lists_every_page():
     listed = {Path(t.partition("#")[0]).name for t in relative_links(ROOT / "docs" / "index.md")}
     pages = {p.name for p in (ROOT / "docs").glob("*.md")} - {"index.md"}
     assert pages - listed == set()
+
+
+def test_cited_tests_exist():
+    # Fails if a page names a test file or test (tests/test_x.py::test_y) that was
+    # renamed or removed.
+    cited = set()
+    for page in PAGES:
+        cited |= set(re.findall(r"tests/(test_\w+\.py)(?:::(test_\w+))?", page.read_text(encoding="utf-8")))
+    assert cited
+    missing = [f"{f}::{t}" if t else f for f, t in sorted(cited)
+               if not (ROOT / "tests" / f).is_file()
+               or (t and f"def {t}(" not in (ROOT / "tests" / f).read_text(encoding="utf-8"))]
+    assert missing == []
