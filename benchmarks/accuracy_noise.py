@@ -25,7 +25,7 @@ def main() -> None:
     here = Path(__file__).resolve().parent
     robot = za.load_robot()
     clean = za.read_log(here.parent / "logs" / "turning_default.csv")
-    ref = za.analyze(clean, robot, options=za.AnalysisOptions(solver="newton-euler", cutoff_hz=None))
+    ref = za.analyze(clean, robot=robot, options=za.AnalysisOptions(solver="newton-euler", cutoff_hz=None))
     ref_y = ref.timeseries["zmp_y_m"].to_numpy()
     noisy = [simulate("turning", SimulationOptions(noise=1.0, seed=s), robot) for s in SEEDS]
     lines = [
@@ -41,10 +41,10 @@ def main() -> None:
         opts = za.AnalysisOptions(solver="newton-euler", cutoff_hz=cutoff)
         maxs, rmss = [], []
         for log in noisy:
-            d = za.analyze(log, robot, options=opts).timeseries["zmp_y_m"].to_numpy() - ref_y
+            d = za.analyze(log, robot=robot, options=opts).timeseries["zmp_y_m"].to_numpy() - ref_y
             maxs.append(np.abs(d).max())
             rmss.append(np.sqrt(np.mean(d**2)))
-        only = np.abs(za.analyze(clean, robot, options=opts).timeseries["zmp_y_m"].to_numpy() - ref_y).max()
+        only = np.abs(za.analyze(clean, robot=robot, options=opts).timeseries["zmp_y_m"].to_numpy() - ref_y).max()
         lines.append(f"| {cutoff:g} | {np.median(maxs) * 1e3:.3f} | {np.median(rmss) * 1e3:.3f} | {only * 1e3:.3f} |")
     text = "\n".join(lines) + "\n"
     (here / "RESULTS_noise.md").write_text(text)

@@ -165,7 +165,7 @@ def _setup_analyze(cfg: dict, solver: str, replay_jobs: int = 1) -> dict:
     options = za.AnalysisOptions(solver=solver, replay_jobs=replay_jobs)
 
     def call() -> dict:
-        a = za.analyze(log, robot, options=options)
+        a = za.analyze(log, robot=robot, options=options)
         solve = getattr(a, "solve_seconds", None)
         return {"samples": len(a.timeseries), "solve_s": float(solve) if solve else None,
                 "columns": len(a.timeseries.columns)}
@@ -189,7 +189,7 @@ def _setup_report(cfg: dict) -> dict:
     log = za.read_log(LOG_PATH)
     if cfg["quick"]:
         log = _short_log(log, QUICK_LOG_SAMPLES, f"{LOG_PATH.stem}_quick.csv")
-    analysis = za.analyze(log, robot, solver="newton-euler")
+    analysis = za.analyze(log, robot=robot, solver="newton-euler")
     t0 = time.perf_counter()
     events = za.find_events(analysis)
     events_s = time.perf_counter() - t0
