@@ -322,7 +322,7 @@ def is_long_log(path, threshold: int | None = None) -> bool:
 
     Lines are counted at disk speed, and only for files of more than 16 bytes
     per line at the threshold; counting stops at a block of more than
-    :data:`~zmp_analysis.io.blocks.MAX_LINE_BYTES` without a line break (no log
+    :data:`~zmp_analysis.io.rawfile.MAX_LINE_BYTES` without a line break (no log
     has such a line: the reader refuses the file there). A file that cannot
     be read counts as short (reading it then gives the error).
     """

@@ -5,7 +5,8 @@ The public log API::
     from zmp_analysis.io import read_log, write_log, LogData, PhysicalLimits
 """
 
-from zmp_analysis.io.blocks import MAX_LINE_BYTES, READ_BLOCK_BYTES, SNIFF_BYTES, BlockReader, LogStream
+from zmp_analysis.io.blocks import BlockReader, LogStream
+from zmp_analysis.io.rawfile import MAX_LINE_BYTES, READ_BLOCK_BYTES, SNIFF_BYTES
 from zmp_analysis.io.csvtext import MAX_METADATA_CHARS
 from zmp_analysis.io.logfile import LogData, read_log, write_log
 from zmp_analysis.io.units import (

@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from zmp_analysis.io.blocks import BlockReader, memory_error
+from zmp_analysis.io.blocks import BlockReader
+from zmp_analysis.io.rawfile import memory_error
 from zmp_analysis.io.csvtext import checked_metadata
 from zmp_analysis.io.files import write_atomic
 from zmp_analysis.io.rules import (
@@ -206,7 +207,7 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
         message naming the file, line, column and problem. The file is read
         in blocks (:class:`~zmp_analysis.io.blocks.BlockReader`): a binary file
         is refused at the block holding its first NUL or non-UTF-8 byte (the
-        first :data:`~zmp_analysis.io.blocks.SNIFF_BYTES`, then blocks of a few
+        first :data:`~zmp_analysis.io.rawfile.SNIFF_BYTES`, then blocks of a few
         MB), not after reading it all; a file with several problems is refused
         at the first one in reading order (the sample count and the physical
         limits after the last block).
