@@ -148,18 +148,13 @@ def uniform_grid(time_s: np.ndarray, rate_hz: float | None) -> tuple[np.ndarray,
 
     Notes
     -----
-    The rule with a rate is ``from_samples``' own (``t0 + dt k`` for the
-    ``floor(span / dt + 1e-9) + 1`` points within the log); a rate that is not
-    positive gives an empty grid, which the caller leaves to the kinematics
-    to refuse with their message.
+    :func:`kinematics.uniform_grid` itself; a rate that is not positive gives an
+    empty grid here, which the caller leaves to the kinematics to refuse with
+    their message.
     """
-    if rate_hz is None:
-        return kinematics.median_grid(time_s)
-    if not (np.isfinite(rate_hz) and rate_hz > 0):
+    if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
         return np.empty(0), math.nan
-    dt = 1.0 / float(rate_hz)
-    n = int(np.floor((time_s[-1] - time_s[0]) / dt + 1e-9)) + 1
-    return time_s[0] + dt * np.arange(n), dt
+    return kinematics.uniform_grid(time_s, rate_hz)
 
 
 class _RawWindow:

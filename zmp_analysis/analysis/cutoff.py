@@ -67,7 +67,6 @@ __all__ = [
     "assess",
     "auto_max_hz",
     "localize",
-    "max_gap_for",
 ]
 
 #: Value of ``cutoff_hz`` that asks for the cutoff to be chosen per log.
@@ -347,11 +346,6 @@ def filter_gain(frequency_hz, cutoff_hz: float | None, sample_rate_hz: float) ->
     fs = float(sample_rate_hz)
     ratio = np.tan(np.pi * np.minimum(f, 0.5 * fs * (1 - 1e-9)) / fs) / math.tan(math.pi * float(cutoff_hz) / fs)
     return 1.0 / (1.0 + ratio ** (2 * FILTER_ORDER))
-
-
-def max_gap_for(cutoff_hz: float) -> float:
-    """Longest gap between stamps that a cutoff can stand [s]: half its period."""
-    return 0.5 / float(cutoff_hz)
 
 
 def auto_max_hz(sample_rate_hz: float, max_step_s: float | None = None) -> float:

@@ -76,6 +76,7 @@ from scipy import signal
 from scipy.interpolate import make_interp_spline
 
 from zmp_analysis.dynamics import jets
+from zmp_analysis.io.units import GAP_REFERENCE_CUTOFF_HZ
 
 __all__ = [
     "DEFAULT_CUTOFF_HZ",
@@ -88,13 +89,15 @@ __all__ = [
     "from_samples",
     "drive_rates",
     "median_grid",
+    "uniform_grid",
 ]
 
 #: Default low-pass cutoff [Hz]. The closed-loop roll dynamics and the turning
 #: demand live below ~3 Hz, so 5 Hz keeps them while it removes most of the
 #: sensor noise that the double differentiation of the roll would amplify
-#: (what it costs and gains on the bundled logs: docs/accuracy.md).
-DEFAULT_CUTOFF_HZ = 5.0
+#: (what it costs and gains on the bundled logs: docs/accuracy.md). The reader's
+#: default gap limit is half its period, so both take it from one place.
+DEFAULT_CUTOFF_HZ = GAP_REFERENCE_CUTOFF_HZ
 
 #: Order of the Butterworth low-pass filter (applied twice by ``sosfiltfilt``,
 #: so the effective magnitude response is that of order 8 and zero phase).
@@ -234,7 +237,7 @@ def filter_decay_samples(dt_s: float, cutoff_hz: float) -> int:
         response stays below :data:`FILTER_DECAY` of its peak: how far a start-up
         transient or an edge reaches into a filtered signal. Used for the
         filter's end extension here and for the overlap of chunked kinematics
-        (:func:`zmp_analysis.analysis.longlog.overlap_samples`).
+        (:func:`zmp_analysis.analysis.chunks.overlap_samples`).
     """
     sos = _butter(dt_s, cutoff_hz)
     radius = float(np.max(np.abs(signal.sos2zpk(sos)[1])))
@@ -338,16 +341,35 @@ def _check_samples(t: np.ndarray, actuator_left_m, actuator_right_m, source: str
         raise ValueError(f"{source}: give both actuator strokes or neither")
 
 
-def _uniform_grid(t: np.ndarray, rate_hz: float | None, source: str) -> tuple[np.ndarray, float]:
-    """The uniform grid [s] and its step [s]: the stamps' median step (:func:`median_grid`) or ``1 / rate_hz``."""
+def uniform_grid(time_s: np.ndarray, rate_hz: float | None = None) -> tuple[np.ndarray, float]:
+    """The uniform grid a trajectory is computed on, for the stamps ``time_s`` [s].
+
+    Parameters
+    ----------
+    time_s : (m,) float ndarray
+        Strictly increasing stamps [s], at least 2.
+    rate_hz : float or None
+        Grid rate [Hz], positive; None: the stamps' median step (:func:`median_grid`).
+
+    Returns
+    -------
+    grid : (n,) float ndarray
+        ``t0 + dt k`` [s] for the points within the log.
+    dt_s : float
+        Step [s].
+    """
     if rate_hz is None:
-        grid, dt = median_grid(t)
-    else:
-        if not np.isfinite(rate_hz) or rate_hz <= 0:
-            raise ValueError(f"{source}: resample rate must be positive, got {rate_hz!r} Hz")
-        dt = 1.0 / float(rate_hz)
-        n = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
-        grid = t[0] + dt * np.arange(n)
+        return median_grid(time_s)
+    dt = 1.0 / float(rate_hz)
+    n = int(np.floor((time_s[-1] - time_s[0]) / dt + 1e-9)) + 1
+    return time_s[0] + dt * np.arange(n), dt
+
+
+def _uniform_grid(t: np.ndarray, rate_hz: float | None, source: str) -> tuple[np.ndarray, float]:
+    """:func:`uniform_grid`, refusing a rate that is not positive and a grid of fewer than 4 points."""
+    if rate_hz is not None and (not np.isfinite(rate_hz) or rate_hz <= 0):
+        raise ValueError(f"{source}: resample rate must be positive, got {rate_hz!r} Hz")
+    grid, dt = uniform_grid(t, rate_hz)
     if grid.size < 4:
         raise ValueError(f"{source}: log spans only {grid.size} samples at {1 / dt:g} Hz")
     return grid, dt

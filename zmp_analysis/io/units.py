@@ -129,7 +129,7 @@ UNIT_SUFFIXES: dict[str, UnitSuffix] = _table(
 )
 
 #: Largest roll angle magnitude a log may hold [rad]. The roll axis lies on the
-#: floor (README, Robot model), so beyond ±90° the upper body would be inside the floor: that
+#: floor (docs/model.md, frames and signs), so beyond ±90° the upper body would be inside the floor: that
 #: is no motion the robot can make but a wrong unit (degrees in a ``_rad`` column)
 #: or a corrupt column. A roll below this bound but past tip-over is a well-formed
 #: record of a fall: it is analysed, and the report flags lift-off and lost margin.
@@ -149,9 +149,9 @@ MAX_ABS_WHEEL_RATE_RAD_S = 1000.0
 MIN_MEDIAN_TIME_STEP_S = 1e-5
 
 
-#: The low-pass cutoff the default longest step is derived from [Hz]: the
-#: kinematics' default cutoff (``zmp_analysis.dynamics.kinematics.DEFAULT_CUTOFF_HZ``,
-#: which a test holds equal to this).
+#: The low-pass cutoff the default longest step is derived from [Hz]. It is
+#: defined here, in the lowest layer, and the kinematics take their default
+#: cutoff from it (``zmp_analysis.dynamics.kinematics.DEFAULT_CUTOFF_HZ``).
 GAP_REFERENCE_CUTOFF_HZ = 5.0
 
 

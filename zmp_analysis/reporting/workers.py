@@ -28,7 +28,7 @@ from pathlib import Path
 
 from zmp_analysis.io.files import forking, init_worker, raise_if_interrupted, stop_processes
 from zmp_analysis.errors import ZmpError, one_line
-from zmp_analysis.analysis.events import FLAG_KINDS, find_events
+from zmp_analysis.analysis.events import FLAG_KINDS
 from zmp_analysis.analysis.pipeline import AnalysisOptions, analyze
 from zmp_analysis.model import load_robot
 from zmp_analysis.reporting.report import safe_name, write_report
@@ -191,9 +191,10 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
     try:
         robot = batch_robot(robot_path)
         analysis = analyze(path, robot=robot, options=options or AnalysisOptions())
-        events = find_events(analysis)
-        summ = build_summary(analysis, events)
-        report = write_report(analysis, events, out_dir, name=name, summ=summ)
+        # Events after the report: a streamed log's timeseries is then computed once, while
+        # timeseries.csv is written, and the summary is the one in summary.json.
+        report = write_report(analysis, None, out_dir, name=name)
+        summ = build_summary(analysis, analysis.events)
         return LogOutcome(
             name=name,
             path=str(path),

@@ -16,7 +16,7 @@ __all__ = [
 
 #: Steps a replay that starts inside a log (a part of
 #: :func:`~zmp_analysis.dynamics.replay.replay_parallel`, a chunk of
-#: :mod:`zmp_analysis.analysis.longlog`) integrates through the logged motion
+#: :mod:`zmp_analysis.analysis.chunks`) integrates through the logged motion
 #: before its first kept sample, after the model's own pre-roll. The pre-roll
 #: has already removed the start-up transient (0.5**40 of it is left); the
 #: warm-up lets the Newton iterations settle on the logged motion, so that what
