@@ -187,13 +187,31 @@ def test_stick_band():
     assert zc.stick_band_rad(1e4, PLANT) == pytest.approx(math.pi / 2)
 
 
+def test_compensator_frequencies_are_given_in_hz_and_used_in_rad_s():
+    # The Python API takes Hz like the command line (--w1-hz, --w2-hz); the
+    # analysis uses omega = 2 pi f. Exact equality: a product by 2 pi is one
+    # rounding, the same one the reference below makes.
+    p = zc.ControllerParameters(kc_Nm_s_rad=-85, w1_hz=0.5, w2_hz=15)
+    assert (p.w1_rad_s, p.w2_rad_s) == (math.pi, 2 * math.pi * 15.0)
+    assert p.kc_Nm_s_rad == -85.0 and isinstance(p.kc_Nm_s_rad, float)
+    assert p == zc.ControllerParameters.from_hz(-85.0, 0.5, 15.0) == zc.PRESETS["default"]
+    assert p == zc.resolve_controller("default", w1_hz=0.5, w2_hz=15.0)
+    # from rad/s: back to Hz to within one rounding each way (rel 1e-15)
+    q = zc.ControllerParameters.from_rad_s(-85.0, 3.0, 90.0)
+    assert q.w1_hz == pytest.approx(3.0 / (2 * math.pi), rel=1e-15)
+    assert q.w2_rad_s == pytest.approx(90.0, rel=1e-15)
+    # positional construction is refused, so an old rad/s call cannot be read as Hz
+    with pytest.raises(TypeError):
+        zc.ControllerParameters(-85.0, 3.0, 90.0)
+
+
 def test_invalid_parameters():
     with pytest.raises(ValueError, match="w1"):
         zc.ControllerParameters.from_hz(-85.0, 0.0, 15.0)
     with pytest.raises(ValueError, match="w2"):
-        zc.ControllerParameters(-85.0, 3.0, -1.0)
+        zc.ControllerParameters.from_rad_s(-85.0, 3.0, -1.0)
     with pytest.raises(ValueError, match="kc"):
-        zc.ControllerParameters(0.0, 3.0, 90.0)
+        zc.ControllerParameters.from_rad_s(0.0, 3.0, 90.0)
     with pytest.raises(ValueError, match="preset"):
         zc.preset("fast")
     with pytest.raises(ValueError, match="roll_inertia_kgm2"):

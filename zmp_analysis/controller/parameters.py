@@ -52,6 +52,11 @@ __all__ = [
 _TWO_PI = 2.0 * math.pi
 
 
+def _finite_number(value) -> bool:
+    """True for a finite int or float that is not a bool."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 @dataclass(frozen=True)
 class PlantParameters:
     """Parameters of the roll plant (paper Eq. 2 and Eq. 4).
@@ -114,51 +119,65 @@ class PlantParameters:
         }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ControllerParameters:
     """Parameters of the roll-rate compensator C(s) (paper Eq. 8).
+
+    The corner frequencies are given in Hz, as on the command line
+    (``--w1-hz``, ``--w2-hz``) and in :class:`~zmp_analysis.controller.scenarios.SimulationOptions`;
+    the analysis uses the angular frequencies :attr:`w1_rad_s` = 2π·``w1_hz`` and
+    :attr:`w2_rad_s` = 2π·``w2_hz``. The fields are keyword-only:
+    ``ControllerParameters(kc_Nm_s_rad=-85.0, w1_hz=0.5, w2_hz=15.0)``;
+    :meth:`from_rad_s` builds from angular frequencies.
 
     Parameters
     ----------
     kc_Nm_s_rad : float
-        DC gain Kc = C(0) [N m s/rad] (roll moment per roll-rate error).
-    w1_rad_s : float
-        Zero ω1 (C has its zero at s = −ω1) [rad/s], > 0.
-    w2_rad_s : float
-        Unstable pole ω2 (C has its pole at s = +ω2) [rad/s], > 0.
+        DC gain Kc = C(0) [N m s/rad] (roll moment per roll-rate error), non-zero.
+    w1_hz : float
+        Zero ω1/2π (C has its zero at s = −ω1) [Hz], > 0.
+    w2_hz : float
+        Unstable pole ω2/2π (C has its pole at s = +ω2) [Hz], > 0.
     """
 
     kc_Nm_s_rad: float
-    w1_rad_s: float
-    w2_rad_s: float
+    w1_hz: float
+    w2_hz: float
 
     def __post_init__(self):
-        if not (isinstance(self.kc_Nm_s_rad, (int, float)) and math.isfinite(self.kc_Nm_s_rad)):
+        if not _finite_number(self.kc_Nm_s_rad):
             raise ValueError(f"compensator gain kc must be a finite number, got {self.kc_Nm_s_rad!r}")
         if self.kc_Nm_s_rad == 0:
             raise ValueError("compensator gain kc must be non-zero")
-        for name in ("w1_rad_s", "w2_rad_s"):
+        for name in ("w1_hz", "w2_hz"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"compensator {name[:2]} must be a positive finite frequency, got {value!r} rad/s")
+            if not (_finite_number(value) and value > 0):
+                raise ValueError(f"compensator {name} must be a positive finite frequency, got {value!r} Hz")
+        for name in ("kc_Nm_s_rad", "w1_hz", "w2_hz"):  # an int given is stored (and written) as a float
+            object.__setattr__(self, name, float(getattr(self, name)))
 
     @classmethod
     def from_hz(cls, kc: float, w1_hz: float, w2_hz: float) -> "ControllerParameters":
-        """Build from Kc [N m s/rad] and the corner frequencies in [Hz] (ω = 2π f)."""
-        for name, value in (("w1_hz", w1_hz), ("w2_hz", w2_hz)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"compensator {name} must be a positive finite frequency, got {value!r} Hz")
-        return cls(kc_Nm_s_rad=float(kc), w1_rad_s=_TWO_PI * float(w1_hz), w2_rad_s=_TWO_PI * float(w2_hz))
+        """Build from Kc [N m s/rad] and the corner frequencies ω1/2π, ω2/2π [Hz] (positional)."""
+        return cls(kc_Nm_s_rad=kc, w1_hz=w1_hz, w2_hz=w2_hz)
+
+    @classmethod
+    def from_rad_s(cls, kc: float, w1_rad_s: float, w2_rad_s: float) -> "ControllerParameters":
+        """Build from Kc [N m s/rad] and the angular corner frequencies ω1, ω2 [rad/s]."""
+        for name, value in (("w1_rad_s", w1_rad_s), ("w2_rad_s", w2_rad_s)):
+            if not (_finite_number(value) and value > 0):
+                raise ValueError(f"compensator {name} must be a positive finite frequency, got {value!r} rad/s")
+        return cls(kc_Nm_s_rad=kc, w1_hz=float(w1_rad_s) / _TWO_PI, w2_hz=float(w2_rad_s) / _TWO_PI)
 
     @property
-    def w1_hz(self) -> float:
-        """ω1/2π [Hz]."""
-        return self.w1_rad_s / _TWO_PI
+    def w1_rad_s(self) -> float:
+        """ω1 = 2π·``w1_hz`` [rad/s]."""
+        return _TWO_PI * float(self.w1_hz)
 
     @property
-    def w2_hz(self) -> float:
-        """ω2/2π [Hz]."""
-        return self.w2_rad_s / _TWO_PI
+    def w2_rad_s(self) -> float:
+        """ω2 = 2π·``w2_hz`` [rad/s]."""
+        return _TWO_PI * float(self.w2_hz)
 
     def as_metadata(self) -> dict[str, str]:
         """Parameters as ``name_unit -> repr`` strings for a log header."""
@@ -223,8 +242,8 @@ class ConventionalParameters:
 
 
 PRESETS: dict[str, ControllerParameters] = {
-    "paper": ControllerParameters(kc_Nm_s_rad=-30.0, w1_rad_s=_TWO_PI * 0.5, w2_rad_s=_TWO_PI * 15.0),
-    "default": ControllerParameters(kc_Nm_s_rad=-85.0, w1_rad_s=_TWO_PI * 0.5, w2_rad_s=_TWO_PI * 15.0),
+    "paper": ControllerParameters(kc_Nm_s_rad=-30.0, w1_hz=0.5, w2_hz=15.0),
+    "default": ControllerParameters(kc_Nm_s_rad=-85.0, w1_hz=0.5, w2_hz=15.0),
 }
 """Named compensator parameter sets (see the module docstring for how each was chosen)."""
 
