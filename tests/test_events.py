@@ -328,7 +328,7 @@ def test_flags_sorted_and_json_ready():
     assert times == sorted(times)
     text = json.dumps(ev.to_dict(), allow_nan=False)  # NaN must have become null
     back = json.loads(text)
-    assert set(back) == {"steady_windows", "transients", "flags", "parameters"}
+    assert set(back) == {"steady_windows", "transients", "flags", "parameters", "verdict", "closest_to_tipping"}
     assert back["transients"][0]["peak_zmp_y_m"] == pytest.approx(-0.028)
     tables = ev.to_pandas()
     assert list(tables["transients"]["kind"]) == ["turn-in", "turn-out"]

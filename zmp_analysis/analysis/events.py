@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from zmp_analysis.analysis.cutoff import FilterCheck, localize
+from zmp_analysis.analysis.verdict import ClosestToTipping, by_severity, closest_to_tipping, verdict_of, verdict_sentence
 from zmp_analysis.analysis.windows import (
     EventSignals,
     SteadyWindow,
@@ -258,17 +259,36 @@ class Events:
         Sorted by time.
     parameters : dict
         Thresholds used by :func:`find_events` (name -> value, SI units).
+    verdict : {"unsafe", "marginal", "safe"}
+        Unsafe: a ``lift_off`` flag, or a ``margin`` flag with a negative or
+        undefined margin; marginal: any other flag; safe: no flag
+        (:mod:`zmp_analysis.analysis.verdict`).
+    closest_to_tipping : ClosestToTipping or None
+        The sample with the smallest support margin, with the edge of the
+        support triangle the ZMP is nearest to there (None if the margin is
+        undefined throughout).
     """
 
     steady_windows: list[SteadyWindow]
     transients: list[Transient]
     flags: list[Flag]
     parameters: dict
+    verdict: str = "safe"
+    closest_to_tipping: ClosestToTipping | None = None
 
     @property
     def flagged(self) -> bool:
         """True if any flag was raised."""
         return bool(self.flags)
+
+    def flags_by_severity(self) -> list[Flag]:
+        """The flags, most serious kind first (``lift_off``, ``margin``, ``overshoot``, ...), then by time."""
+        return by_severity(self.flags)
+
+    def verdict_sentence(self) -> str:
+        """The verdict in one sentence, e.g. ``"Marginal: 2 overshoots; closest to tipping 57.5 mm inside
+        the edge opposite the rear wheel at 10.75 s (braking)."``"""
+        return verdict_sentence(self.verdict, self.flags, self.closest_to_tipping)
 
     def flag_counts(self) -> dict[str, int]:
         """Number of flags of each kind in :data:`FLAG_KINDS`."""
@@ -285,6 +305,8 @@ class Events:
                 "transients": [asdict(t) for t in self.transients],
                 "flags": [asdict(f) for f in self.flags],
                 "parameters": dict(self.parameters),
+                "verdict": self.verdict,
+                "closest_to_tipping": None if self.closest_to_tipping is None else asdict(self.closest_to_tipping),
             }
         )
 
@@ -374,7 +396,8 @@ def find_events(analysis_or_timeseries, options: EventOptions | None = None, **o
     if check is not None and check.removed_zmp_m > opts.filtered_threshold_m and check.dominant_hz is not None:
         flags.append(_filtered_content_flag(check, opts.filtered_threshold_m))
     flags.sort(key=lambda f: (f.time_s, FLAG_KINDS.index(f.kind) if f.kind in FLAG_KINDS else 99))
-    return Events(steady_windows=steady, transients=transients, flags=flags, parameters=opts.parameters())
+    return Events(steady_windows=steady, transients=transients, flags=flags, parameters=opts.parameters(),
+                  verdict=verdict_of(flags), closest_to_tipping=closest_to_tipping(ts, transients))
 
 
 def _timeseries(source) -> tuple[pd.DataFrame, object]:
