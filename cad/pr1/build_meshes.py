@@ -357,6 +357,8 @@ def build_meshes(
     written = []
     for raw in doc["parts"]:
         name = raw["name"]
+        if "mesh" not in raw:
+            continue  # a point mass (mass_kg at com_m) has no mesh to build
         shape = raw.get("shape")
         if shape is None:
             raise ModelError(f"{path}: part {name!r}: missing key 'shape' (its mesh is built from it)")

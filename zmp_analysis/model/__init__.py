@@ -9,7 +9,8 @@
   to a :class:`Robot`), :func:`bundled_robot_path`;
 - :mod:`~zmp_analysis.model.describe`: the table ``zmp-analyze model`` prints.
 
-The meshes of the bundled robot are built from the ``shape`` tables of its
+A part is a mesh or a point mass (``mass_kg`` at ``com_m``);
+:meth:`Robot.with_payload` adds one to a loaded robot. The meshes of the bundled robot are built from the ``shape`` tables of its
 description by ``cad/pr1/build_meshes.py``.
 """
 
@@ -21,6 +22,7 @@ from zmp_analysis.model.description import (
     MAX_MASS_KG,
     MAX_MESH_FACES,
     MESH_UNITS_M,
+    check_point_mass,
     read_description,
     read_params,
 )
@@ -39,6 +41,7 @@ __all__ = [
     "MAX_MESH_FACES",
     "MAX_ASCII_STL_BYTES",
     "MESH_UNITS_M",
+    "check_point_mass",
     "read_description",
     "read_params",
     "BUNDLED_ROBOT_PACKAGE",

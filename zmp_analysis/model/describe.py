@@ -47,9 +47,11 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         lines.append(f"{body:<14}{b['mass_kg']:>10.3f}  {_fmt_vec(b['com_m'], 3):<28}{b['roll_inertia_kgm2']:>12.4f}")
     lines += ["", f"{'part':<18}{'body':<13}{'mass [kg]':>10}  {'com (x, y, z) [m]':<26}{'rho [kg/m^3]':>13}  mesh"]
     for p in summary["parts"]:
+        density = "-" if p["density_kg_m3"] is None else f"{p['density_kg_m3']:.1f}"
+        mesh = "(point mass)" if p["mesh"] is None else p["mesh"]
         lines.append(
             f"{p['name']:<18}{p['body']:<13}{p['mass_kg']:>10.3f}  {_fmt_vec(p['com_m'], 3):<26}"
-            f"{p['density_kg_m3']:>13.1f}  {p['mesh']}"
+            f"{density:>13}  {mesh}"
         )
     return "\n".join(lines)
 

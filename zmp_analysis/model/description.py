@@ -3,7 +3,8 @@
 A description gives the robot's geometric parameters (each a table with
 ``value``, ``unit`` and ``source``) and its parts, each a watertight mesh file
 (robot frame, nominal stance θ = 0) on one rigid body of the replay model with
-a mass or a density; the bundled ``cad/pr1/robot.toml`` is the worked example.
+a mass or a density, or a point mass (``mass_kg`` at ``com_m``, optional
+``inertia_kgm2``, no mesh); the bundled ``cad/pr1/robot.toml`` is the worked example.
 Parts may carry the ``shape`` their mesh is built from and the file a
 ``[calibration]`` table; both are read by ``cad/pr1/build_meshes.py`` and only
 checked here.
@@ -25,6 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from zmp_analysis.errors import ModelError
 from zmp_analysis.model.mass import BODIES
 
@@ -37,6 +40,7 @@ __all__ = [
     "MESH_UNITS_M",
     "read_description",
     "read_params",
+    "check_point_mass",
 ]
 
 MAX_EXTENT_M = 10.0
@@ -142,7 +146,12 @@ _PART_MASS = _Range("kg", 0.0, MAX_MASS_KG, lo_open=True)
 _PART_DENSITY = _Range("kg/m^3", *DENSITY_RANGE_KG_M3)
 _TOP_KEYS = ("name", "mesh_unit", "mesh_sections", "params", "calibration", "parts")
 _PARAM_ENTRY_KEYS = ("value", "unit", "source")
-_PART_KEYS = ("name", "body", "mesh", "mass_kg", "density_kg_m3", "source", "shape")
+_PART_KEYS = ("name", "body", "mesh", "mass_kg", "density_kg_m3", "source", "shape", "com_m", "inertia_kgm2")
+# an inertia entry: M L^2 of the heaviest part at the largest distance, either sign (products of inertia)
+_INERTIA_ENTRY = _Range("kg m^2", -MAX_MASS_KG * MAX_EXTENT_M**2, MAX_MASS_KG * MAX_EXTENT_M**2)
+# relative slack of the symmetry and realisability checks of an inertia tensor: far above
+# the rounding of values typed with 15 digits, far below any real error
+_INERTIA_REL_TOL = 1e-9
 _CALIBRATION_KEYS = ("mass_parts", "height_part", "height_range_m")
 _SHAPES: dict[str, dict[str, _Range | None]] = {
     # None: not a number (checked by the mesh builder, cad/pr1/build_meshes.py)
@@ -322,13 +331,23 @@ def _check_part(raw: Any, index: int, path: Path) -> str:
     name = raw["name"]
     where = f"{path}: part {name!r}"
     _check_keys(raw, _PART_KEYS, where)
-    for key in ("body", "mesh", "source"):
+    for key in ("body", "source"):
         if key not in raw:
             raise ModelError(f"{where}: missing key {key!r}")
-        if not isinstance(raw[key], str):
+    for key in ("body", "mesh", "source"):
+        if key in raw and not isinstance(raw[key], str):
             raise ModelError(f"{where}: {key!r} must be a string")
     if raw["body"] not in BODIES:
         raise ModelError(f"{where}: unknown body {raw['body']!r} (expected one of {', '.join(BODIES)})")
+    if "mesh" not in raw:
+        _check_point_mass_part(raw, where)
+        return name
+    for key in ("com_m", "inertia_kgm2"):
+        if key in raw:
+            raise ModelError(
+                f"{where}: {key!r} is for a point-mass part (one without 'mesh'); a meshed part's "
+                f"mass properties come from its mesh"
+            )
     has_mass, has_density = "mass_kg" in raw, "density_kg_m3" in raw
     if has_mass == has_density:
         raise ModelError(f"{where}: give exactly one of 'mass_kg' and 'density_kg_m3'")
@@ -339,6 +358,92 @@ def _check_part(raw: Any, index: int, path: Path) -> str:
     if "shape" in raw:
         _check_shape(raw["shape"], f"{where}: shape")
     return name
+
+
+def _check_point_mass_part(raw: Mapping[str, Any], where: str) -> None:
+    """A part without ``mesh``: a point mass (``mass_kg``, ``com_m``, optional ``inertia_kgm2``)."""
+    if "com_m" not in raw:
+        raise ModelError(
+            f"{where}: missing key 'mesh' (or give 'mass_kg' and 'com_m' for a part without a mesh)"
+        )
+    for key, why in (("density_kg_m3", "has no volume: give 'mass_kg'"),
+                     ("shape", "has no mesh to build from a 'shape' (give 'mesh' too, or drop 'shape')")):
+        if key in raw:
+            raise ModelError(f"{where}: {key!r}: a part without 'mesh' is a point mass and {why}")
+    if "mass_kg" not in raw:
+        raise ModelError(f"{where}: missing key 'mass_kg' (a part without 'mesh' is a point mass)")
+    check_point_mass(raw["mass_kg"], raw["com_m"], raw.get("inertia_kgm2"), where)
+
+
+def check_point_mass(
+    mass_kg: Any, com_m: Any, inertia_kgm2: Any = None, where: str = "point mass"
+) -> tuple[float, list[float], np.ndarray]:
+    """Check a point-mass part: its mass, its position and its inertia about its COM.
+
+    The checks of a ``[[parts]]`` table without ``mesh``, also used by
+    :meth:`zmp_analysis.model.Robot.with_payload`.
+
+    Parameters
+    ----------
+    mass_kg : float
+        Mass [kg], > 0 and <= :data:`MAX_MASS_KG`.
+    com_m : (3,) float
+        Position of its centre of mass, robot frame at nominal stance [m], each
+        coordinate within :data:`MAX_EXTENT_M`.
+    inertia_kgm2 : (3, 3) or (6,) float, optional
+        Inertia about its centre of mass, robot-frame axes [kg m^2]: a
+        symmetric 3×3 tensor or the six values ``[Jxx, Jyy, Jzz, Jyz, Jxz,
+        Jxy]`` (exudyn's order); its principal moments must be >= 0 and each at
+        most the sum of the other two (the inertia of some body). Default zero.
+    where : str
+        Prefix of the error message (file and part).
+
+    Returns
+    -------
+    mass_kg : float
+    com_m : list of 3 float
+    inertia_kgm2 : (3, 3) float
+
+    Raises
+    ------
+    ModelError
+        One line: ``where``, the key and what is wrong.
+    """
+    mass = _number(mass_kg, where, "mass_kg", _PART_MASS)
+    com = _point(list(com_m) if isinstance(com_m, (tuple, np.ndarray)) else com_m, where, "com_m", _POINT)
+    if inertia_kgm2 is None:
+        return mass, com, np.zeros((3, 3))
+    return mass, com, _inertia(inertia_kgm2, where)
+
+
+def _inertia(value: Any, where: str) -> np.ndarray:
+    key = "inertia_kgm2"
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    rows = value if isinstance(value, (list, tuple)) else None
+    if rows is not None and len(rows) == 3 and all(isinstance(r, (list, tuple)) and len(r) == 3 for r in rows):
+        j = np.array([[_number(x, where, f"{key}[{i}][{k}]", _INERTIA_ENTRY) for k, x in enumerate(r)]
+                      for i, r in enumerate(rows)])
+    elif rows is not None and len(rows) == 6:
+        xx, yy, zz, yz, xz, xy = (_number(x, where, f"{key}[{i}]", _INERTIA_ENTRY) for i, x in enumerate(rows))
+        j = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    else:
+        raise ModelError(
+            f"{where}: {key!r} must be a 3x3 table of numbers or 6 numbers [Jxx, Jyy, Jzz, Jyz, Jxz, Jxy] "
+            f"[kg m^2], got {value!r}"
+        )
+    scale = max(float(np.abs(j).max()), np.finfo(float).tiny)
+    if float(np.abs(j - j.T).max()) > _INERTIA_REL_TOL * scale:
+        raise ModelError(f"{where}: {key!r} must be symmetric, got {value!r}")
+    moments = np.linalg.eigvalsh(0.5 * (j + j.T))
+    slack = _INERTIA_REL_TOL * scale
+    if moments[0] < -slack or moments[2] > moments[0] + moments[1] + slack:
+        shown = ", ".join(f"{m:.6g}" for m in moments)
+        raise ModelError(
+            f"{where}: {key!r} is not the inertia of a body: its principal moments ({shown}) kg m^2 must be "
+            f">= 0 and each at most the sum of the other two"
+        )
+    return j
 
 
 def _check_shape(shape: Any, where: str) -> None:

@@ -33,6 +33,7 @@ from zmp_analysis.model.description import (
     MAX_MASS_KG,
     MAX_MESH_FACES,
     MESH_UNITS_M,
+    check_point_mass,
     read_description,
     read_params,
 )
@@ -120,7 +121,8 @@ def _load_robot(toml_path: Path) -> Robot:
     name = doc.get("name", toml_path.parent.name)
     params = read_params(doc)
     unit = doc.get("mesh_unit", "m")
-    parts = [_load_part(raw, toml_path, unit) for raw in doc["parts"]]
+    parts = [_load_part(raw, toml_path, unit) if "mesh" in raw else _point_mass_part(raw, toml_path)
+             for raw in doc["parts"]]
     for body in BODIES:
         if not any(p.body == body for p in parts):
             raise ModelError(f"{toml_path}: body {body!r} has no parts (each of {', '.join(BODIES)} needs at least one)")
@@ -140,6 +142,14 @@ def _load_robot(toml_path: Path) -> Robot:
 
 
 # -- parts and meshes ----------------------------------------------------------
+def _point_mass_part(raw: Mapping[str, Any], toml_path: Path) -> Part:
+    """One checked ``[[parts]]`` table without ``mesh``: a point mass."""
+    where = f"{toml_path}: part {raw['name']!r}"
+    mass, com, inertia = check_point_mass(raw["mass_kg"], raw["com_m"], raw.get("inertia_kgm2"), where)
+    return Part(name=raw["name"], body=raw["body"], mesh_file=None, mesh=None,
+                mass=MassProperties(mass, com, inertia), source=raw["source"])
+
+
 def _load_part(raw: Mapping[str, Any], toml_path: Path, mesh_unit: str) -> Part:
     """One checked ``[[parts]]`` table: read its mesh and compute its mass properties."""
     name = raw["name"]
@@ -147,7 +157,7 @@ def _load_part(raw: Mapping[str, Any], toml_path: Path, mesh_unit: str) -> Part:
     key = "mass_kg" if "mass_kg" in raw else "density_kg_m3"
     value = float(raw[key])
     mesh_file = (toml_path.parent / raw["mesh"]).resolve()
-    mesh = _read_mesh(mesh_file, name, mesh_unit)
+    mesh = _read_mesh(mesh_file, name, mesh_unit, _how_to_build(toml_path, raw))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -241,10 +251,23 @@ def _check_stl(mesh_file: Path, where: str) -> None:
         raise ModelError(f"{where}: mesh has {facets:,} faces, above the limit of {MAX_MESH_FACES:,} faces per mesh")
 
 
-def _read_mesh(mesh_file: Path, part_name: str, mesh_unit: str = "m") -> trimesh.Trimesh:
+def _how_to_build(toml_path: Path, raw: Mapping[str, Any]) -> str:
+    """What a missing mesh error tells to do: the build script beside the TOML, if any."""
+    point_mass = "give the part 'mass_kg' and 'com_m' instead of 'mesh' to model it as a point mass"
+    script = toml_path.parent / "build_meshes.py"
+    if "shape" in raw and script.is_file():
+        try:
+            shown = script.resolve().relative_to(Path.cwd().resolve()).as_posix()
+        except ValueError:
+            shown = str(script)
+        return f"build it from its 'shape' with `python {shown}`, or {point_mass}"
+    return f"build it (export the part as STL), or {point_mass}"
+
+
+def _read_mesh(mesh_file: Path, part_name: str, mesh_unit: str = "m", how_to_build: str | None = None) -> trimesh.Trimesh:
     where = f"{mesh_file}: part {part_name!r}"
     if not mesh_file.is_file():
-        raise ModelError(f"{where}: mesh file not found")
+        raise ModelError(f"{where}: mesh file not found" + (f" ({how_to_build})" if how_to_build else ""))
     _check_stl(mesh_file, where)
     try:
         mesh = trimesh.load_mesh(mesh_file, process=True)
@@ -276,7 +299,7 @@ def _read_mesh(mesh_file: Path, part_name: str, mesh_unit: str = "m") -> trimesh
 def _check_geometry(robot: Robot) -> None:
     r = robot.wheel_radius_m
     for side, body in (("left", "wheel_left"), ("right", "wheel_right")):
-        for part in (p for p in robot.parts if p.body == body):
+        for part in (p for p in robot.parts if p.body == body and not p.is_point_mass):
             lo, hi = part.mesh.bounds
             centre = 0.5 * (lo + hi)
             hub = robot.wheel_hub_m(side)

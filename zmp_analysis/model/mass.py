@@ -15,6 +15,7 @@ tilts the top of the upper body toward −y.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -170,7 +171,7 @@ class MassProperties:
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class Part:
-    """One meshed part of the robot, rigidly attached to one body.
+    """One part of the robot, rigidly attached to one body: a homogeneous mesh or a point mass.
 
     Attributes
     ----------
@@ -178,25 +179,33 @@ class Part:
         Unique part name.
     body : str
         Rigid body of the replay model it belongs to, one of :data:`BODIES`.
-    mesh_file : pathlib.Path
-        The STL file it was read from.
-    mesh : trimesh.Trimesh
-        The mesh in metres, robot frame, nominal stance (θ = 0).
+    mesh_file : pathlib.Path or None
+        The STL file it was read from; None for a point mass.
+    mesh : trimesh.Trimesh or None
+        The mesh in metres, robot frame, nominal stance (θ = 0); None for a
+        point mass.
     mass : MassProperties
-        Its mass properties (homogeneous).
+        Its mass properties (homogeneous for a mesh; a point mass has the
+        inertia it was given about its COM, default zero).
     source : str
         Where its dimensions and mass come from ("paper" or "assumed: <reason>").
     """
 
     name: str
     body: str
-    mesh_file: Path
-    mesh: trimesh.Trimesh
+    mesh_file: Path | None
+    mesh: trimesh.Trimesh | None
     mass: MassProperties
     source: str
 
+    @property
+    def is_point_mass(self) -> bool:
+        """True for a part given by its mass, COM and inertia instead of a mesh."""
+        return self.mesh is None
+
     def __repr__(self) -> str:
-        return f"Part(name={self.name!r}, body={self.body!r}, mesh_file={self.mesh_file.name!r}, mass={self.mass!r})"
+        mesh = "None" if self.mesh_file is None else repr(self.mesh_file.name)
+        return f"Part(name={self.name!r}, body={self.body!r}, mesh_file={mesh}, mass={self.mass!r})"
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,6 +230,9 @@ class Robot:
         Height of the roll axis, a line along x at y = 0 [m].
     params : dict of str to dict
         Every parameter of the TOML: ``{"value": ..., "unit": ..., "source": ...}``.
+    payload_parts : tuple of str
+        Names of the parts added by :meth:`with_payload` (empty for a robot as
+        loaded).
     """
 
     name: str
@@ -231,6 +243,7 @@ class Robot:
     rear_contact_x_m: float
     roll_axis_height_m: float
     params: dict[str, dict]
+    payload_parts: tuple[str, ...] = ()
 
     def __repr__(self) -> str:
         return (
@@ -238,6 +251,76 @@ class Robot:
             f"wheel_radius_m={self.wheel_radius_m}, track_m={self.track_m}, "
             f"rear_contact_x_m={self.rear_contact_x_m}, roll_axis_height_m={self.roll_axis_height_m})"
         )
+
+    # -- payload -----------------------------------------------------------
+    def with_payload(
+        self,
+        mass_kg: float,
+        com_m: Sequence[float] | np.ndarray,
+        inertia_kgm2: Sequence | np.ndarray | None = None,
+        body: str = "upper",
+        name: str = "payload",
+    ) -> Robot:
+        """A new robot with a point mass added to one body; this robot is unchanged.
+
+        The same as a ``[[parts]]`` table without ``mesh`` (``mass_kg``,
+        ``com_m``, ``inertia_kgm2``) in the description, and checked the same way.
+
+        Parameters
+        ----------
+        mass_kg : float
+            Mass of the payload [kg], > 0.
+        com_m : (3,) float
+            Its centre of mass, robot frame at nominal stance (θ = 0) [m]; it
+            moves with ``body``.
+        inertia_kgm2 : (3, 3) or (6,) float, optional
+            Its inertia about its centre of mass, robot-frame axes [kg m^2], a
+            symmetric tensor or ``[Jxx, Jyy, Jzz, Jyz, Jxz, Jxy]``; default zero
+            (a point mass).
+        body : str, default "upper"
+            The body that carries it, one of :data:`BODIES`.
+        name : str, default "payload"
+            Part name; ``_2``, ``_3`` ... is appended if the robot has a part of
+            that name.
+
+        Returns
+        -------
+        Robot
+            With the part appended, its name in :attr:`payload_parts`, and every
+            mass property (bodies, composite M, h, J) computed anew.
+
+        Raises
+        ------
+        ModelError
+            A mass, position or inertia out of range or not finite, an inertia
+            that is not a body's, an unknown body.
+        """
+        from zmp_analysis.model.description import check_point_mass
+
+        where = f"{self.path}: with_payload"
+        if body not in BODIES:
+            raise ModelError(f"{where}: unknown body {body!r} (expected one of {', '.join(BODIES)})")
+        mass, com, inertia = check_point_mass(mass_kg, com_m, inertia_kgm2, where)
+        names = {p.name for p in self.parts}
+        unique, k = name, 1
+        while unique in names:
+            k += 1
+            unique = f"{name}_{k}"
+        part = Part(name=unique, body=body, mesh_file=None, mesh=None,
+                    mass=MassProperties(mass, com, inertia), source="payload: added with Robot.with_payload")
+        return dataclasses.replace(self, parts=(*self.parts, part), payload_parts=(*self.payload_parts, unique))
+
+    def payload(self) -> list[dict[str, Any]]:
+        """The parts added by :meth:`with_payload`, JSON-ready.
+
+        Returns
+        -------
+        list of dict
+            One per payload: ``name``, ``body``, ``mass_kg``, ``com_m``,
+            ``inertia_com_kgm2``; empty for a robot as loaded.
+        """
+        by_name = {p.name: p for p in self.parts}
+        return [{"name": n, "body": by_name[n].body, **by_name[n].mass.as_dict()} for n in self.payload_parts]
 
     # -- mass properties ---------------------------------------------------
     def body_mass(self, body: str) -> MassProperties:
@@ -369,7 +452,9 @@ class Robot:
             ``contact_points_m`` (left, right, rear), ``paper`` (reference values
             with the composite's relative errors, when the TOML gives them),
             ``bodies`` (per-body composites), ``parts`` (name, body, mass_kg,
-            com_m, mesh, volume_m3, density_kg_m3, source) and ``params``.
+            com_m, mesh, volume_m3, density_kg_m3, source; the last three but
+            one None for a point mass), ``payload`` (:meth:`payload`) and
+            ``params``.
         """
         reproduced = {
             "total_mass_kg": self.total_mass_kg,
@@ -391,16 +476,16 @@ class Robot:
             bodies[body] = bm.as_dict() | {"roll_inertia_kgm2": self.roll_inertia_of(bm)}
         parts = []
         for p in self.parts:
-            volume = float(p.mesh.volume)
+            volume = None if p.mesh is None else float(p.mesh.volume)
             parts.append(
                 {
                     "name": p.name,
                     "body": p.body,
                     "mass_kg": p.mass.mass_kg,
                     "com_m": p.mass.com_m.tolist(),
-                    "mesh": _display_path(p.mesh_file, self.path.parent.resolve()),
+                    "mesh": None if p.mesh_file is None else _display_path(p.mesh_file, self.path.parent.resolve()),
                     "volume_m3": volume,
-                    "density_kg_m3": p.mass.mass_kg / volume,
+                    "density_kg_m3": None if volume is None else p.mass.mass_kg / volume,
                     "source": p.source,
                 }
             )
@@ -419,6 +504,7 @@ class Robot:
             "paper": paper,
             "bodies": bodies,
             "parts": parts,
+            "payload": self.payload(),
             "params": {k: dict(v) for k, v in self.params.items()},
         }
 

@@ -200,6 +200,8 @@ class ModelBuilder:
             inertia = mp.inertia_about(ref)
         graphics_list = []
         for part in parts:
+            if part.mesh is None:  # a point mass has no shape to draw
+                continue
             vertices = np.asarray(part.mesh.vertices, float) - ref
             faces = np.asarray(part.mesh.faces, int)
             graphics_list.append(exu_graphics.FromPointsAndTrigs(vertices, faces, color=list(_BODY_COLORS[name])))
