@@ -78,8 +78,8 @@ def test_report_html_is_self_contained(turning, written):
     assert "<script" not in text.lower() and "<link" not in text.lower() and "@import" not in text
     # Every src is an embedded PNG, identical to the file written beside it.
     srcs = re.findall(r'src="([^"]*)"', text)
-    assert len(srcs) == 5
-    for src, name in zip(srcs, ("zmp.png", "forces.png", "roll.png", "support.png", "spectrum.png")):
+    assert len(srcs) == 6
+    for src, name in zip(srcs, ("zmp.png", "forces.png", "roll.png", "support.png", "margin.png", "spectrum.png")):
         assert src.startswith("data:image/png;base64,")
         data = base64.b64decode(src.split(",", 1)[1], validate=True)
         assert data[:8] == b"\x89PNG\r\n\x1a\n"

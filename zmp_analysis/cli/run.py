@@ -16,8 +16,10 @@ from zmp_analysis.cli.common import (
     analysis_options,
     check_out_dir,
     exit_code_for,
+    load_cli_robot,
     positive_int,
     progress_bar,
+    read_options,
 )
 from zmp_analysis.errors import ZmpError, one_line
 
@@ -65,13 +67,14 @@ def _print_result(analysis, events, report_dir) -> None:
         f"{analysis.name}: {len(ts)} samples, zmp_y {ts['zmp_y_m'].min():+.4f}..{ts['zmp_y_m'].max():+.4f} m, "
         f"min margin {ts['margin_m'].min():.4f} m, {len(events.flags)} flag(s) -> {report_dir}"
     )
+    print(f"  {events.verdict_sentence()}")
     check = getattr(analysis, "filter_check", None)
     if check is not None:
         print(f"  low-pass cutoff: {'none' if check.cutoff_hz is None else f'{check.cutoff_hz:g} Hz'} "
               f"({check.method})")
     if analysis.streamed:
         print(f"  analysed in {analysis.chunks} chunk(s) of {analysis.chunk_samples} samples")
-    for flag in events.flags:
+    for flag in events.flags_by_severity():
         print(f"  {flag.kind} at {flag.time_s:.3f} s: {flag.message}")
 
 
@@ -88,11 +91,11 @@ def run(argv) -> int:
     from zmp_analysis.reporting.batch import report_names
     from zmp_analysis.analysis.pipeline import analyze
     from zmp_analysis.reporting.report import write_report
-    from zmp_analysis.model import load_robot
 
     options = analysis_options(args, default_replay_jobs=max(1, min(os.cpu_count() or 1, MAX_DEFAULT_REPLAY_JOBS)))
     check_out_dir(args.out)
-    robot = load_robot(args.robot)
+    reading = read_options(args)
+    robot = load_cli_robot(args)
     # Two logs with one stem (a/run.csv, b/run.csv) get two reports, as in a batch.
     names = report_names(args.logs)
     status = EXIT_OK
@@ -107,7 +110,7 @@ def run(argv) -> int:
             # bad input, not a result. A long log is streamed in chunks, its
             # timeseries computed while the report writes it.
             analysis = analyze(path, robot=robot, options=options, chunk_samples=args.chunk_samples,
-                               progress=progress)
+                               progress=progress, **reading)
             report_dir = write_report(analysis, None, args.out, name=name)
             events = analysis.events
         except (ZmpError, ValueError, OSError) as exc:

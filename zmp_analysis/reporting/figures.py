@@ -17,17 +17,22 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from zmp_analysis.analysis.events import Events
-from zmp_analysis.dynamics.zmp import contact_points
+from zmp_analysis.dynamics.zmp import CONTACTS, contact_points
 from zmp_analysis.reporting.html import FLAG_COLORS
 from zmp_analysis.reporting.report import MAX_PLOT_POINTS, decimate
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["fig_forces", "fig_roll", "fig_spectrum", "fig_support", "fig_zmp", "new_figure", "png"]
+__all__ = ["draw_forces", "draw_margin", "draw_roll", "draw_spectrum", "draw_support", "draw_zmp", "fig_forces",
+           "fig_margin", "fig_roll", "fig_spectrum", "fig_support", "fig_zmp", "new_figure", "png"]
 
 _DPI = 100
 _COLORS = {"left": "tab:blue", "right": "tab:red", "rear": "tab:green"}
+#: Colour of the closest-to-tipping marks.
+_CLOSEST_COLOR = "#b00020"
+#: Columns of a legend below the axes: more would run past the figure's width.
+_LEGEND_COLUMNS = 4
 
 
 def new_figure(**kwargs) -> Figure:
@@ -54,6 +59,15 @@ def png(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
+def _legend_below(fig: Figure, ax) -> None:
+    """The legend of ``ax`` below the axes, wrapped into rows of at most :data:`_LEGEND_COLUMNS`
+    (the constrained layout keeps it inside the figure)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if labels:
+        fig.legend(handles, labels, loc="outside lower center", fontsize=8,
+                   ncols=min(len(labels), _LEGEND_COLUMNS), frameon=False)
+
+
 def _shade_transients(ax, events: Events, label: bool = True):
     for k, tr in enumerate(events.transients):
         ax.axvspan(tr.start_s, tr.end_s, color="#f5b041", alpha=0.18, lw=0,
@@ -61,7 +75,13 @@ def _shade_transients(ax, events: Events, label: bool = True):
 
 
 def fig_zmp(ts, events: Events, threshold_m: float) -> bytes:
-    fig, (ax, axd) = _figure(2, 5.2)
+    """``zmp.png``: the lateral ZMP with the steady band, transients and flags, and the turning demand."""
+    return png(draw_zmp(ts, events, threshold_m))
+
+
+def draw_zmp(ts, events: Events, threshold_m: float) -> Figure:
+    """The figure of :func:`fig_zmp`."""
+    fig, (ax, axd) = _figure(2, 5.6)
     t = ts["time_s"].to_numpy(dtype=float)
     zy = ts["zmp_y_m"].to_numpy(dtype=float)
     ax.axhspan(-threshold_m * 1e3, threshold_m * 1e3, color="#2e86c1", alpha=0.10, lw=0,
@@ -75,7 +95,7 @@ def fig_zmp(ts, events: Events, threshold_m: float) -> bytes:
                 ax.hlines(edge * 1e3, tr.start_s, tr.end_s, colors="#c0392b", linestyles="--", lw=0.8,
                           label="band ± threshold" if (k == 0 and name == "low") else None)
     labelled = set()
-    for flag in events.flags:
+    for flag in events.flags_by_severity():
         color = FLAG_COLORS.get(flag.kind, "k")
         lab = None if flag.kind in labelled else f"{flag.kind} flag"
         labelled.add(flag.kind)
@@ -86,18 +106,23 @@ def fig_zmp(ts, events: Events, threshold_m: float) -> bytes:
         else:
             ax.axvspan(flag.start_s, max(flag.end_s, flag.start_s + 1e-3), color=color, alpha=0.25, lw=0, label=lab)
     ax.set_ylabel("ZMP y [mm]")
-    handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncols=len(labels), frameon=False)
+    _legend_below(fig, ax)
     ax.set_title("Lateral ZMP (robot frame, +y left)")
     _shade_transients(axd, events, label=False)
     td, ad = decimate(t, ts["lateral_accel_m_s2"].to_numpy(dtype=float))
     axd.plot(td, ad, color="tab:purple", lw=1.0)
     axd.set_ylabel("demand v·ω [m/s²]")
     axd.set_xlabel("time [s]")
-    return png(fig)
+    return fig
 
 
 def fig_forces(ts, events: Events) -> bytes:
+    """``forces.png``: the normal force on each wheel, with the lift-off episodes."""
+    return png(draw_forces(ts, events))
+
+
+def draw_forces(ts, events: Events) -> Figure:
+    """The figure of :func:`fig_forces`."""
     fig, (ax,) = _figure(1, 3.6)
     t = ts["time_s"].to_numpy(dtype=float)
     _shade_transients(ax, events)
@@ -108,17 +133,58 @@ def fig_forces(ts, events: Events) -> bytes:
             ax.plot(td, fd, color=_COLORS[wheel], lw=1.0, label=f"{wheel}")
     ax.axhline(0.0, color="k", lw=0.8)
     for k, flag in enumerate(f for f in events.flags if f.kind == "lift_off"):
-        ax.axvspan(flag.start_s, max(flag.end_s, flag.start_s + 1e-3), color="k", alpha=0.25, lw=0,
-                   label="lift-off" if k == 0 else None)
+        ax.axvspan(flag.start_s, max(flag.end_s, flag.start_s + 1e-3), color=FLAG_COLORS["lift_off"], alpha=0.25,
+                   lw=0, label="lift-off" if k == 0 else None)
     ax.set_ylabel("normal force [N]")
     ax.set_xlabel("time [s]")
-    handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncols=len(labels), frameon=False)
+    _legend_below(fig, ax)
     ax.set_title("Floor normal force per wheel")
-    return png(fig)
+    return fig
+
+
+def fig_margin(ts, events: Events) -> bytes:
+    """``margin.png``: the support margin over time with its flag threshold and its minimum."""
+    return png(draw_margin(ts, events))
+
+
+def draw_margin(ts, events: Events) -> Figure:
+    """The figure of :func:`fig_margin`."""
+    fig, (ax,) = _figure(1, 3.6)
+    t = ts["time_s"].to_numpy(dtype=float)
+    _shade_transients(ax, events)
+    td, md = decimate(t, ts["margin_m"].to_numpy(dtype=float))
+    ax.plot(td, md * 1e3, color="k", lw=1.0, label="support margin")
+    threshold = float(events.parameters.get("margin_threshold_m", math.nan))
+    if math.isfinite(threshold):
+        ax.axhline(threshold * 1e3, color=FLAG_COLORS["margin"], ls="--", lw=1.0,
+                   label=f"margin flag threshold {threshold * 1e3:g} mm")
+    ax.axhline(0.0, color=FLAG_COLORS["lift_off"], lw=0.8, label="support edge (0)")
+    for k, flag in enumerate(f for f in events.flags if f.kind == "lift_off"):
+        ax.axvspan(flag.start_s, max(flag.end_s, flag.start_s + 1e-3), color=FLAG_COLORS["lift_off"], alpha=0.25,
+                   lw=0, label="lift-off" if k == 0 else None)
+    closest = events.closest_to_tipping
+    if closest is not None:
+        ax.plot([closest.time_s], [closest.margin_m * 1e3], "o", color=_CLOSEST_COLOR, ms=8, ls="none",
+                label=f"minimum {closest.margin_m * 1e3:.1f} mm at {closest.time_s:.2f} s, {_closest_label(closest)}")
+    ax.set_ylabel("margin [mm]")
+    ax.set_xlabel("time [s]")
+    ax.set_title("Support margin: distance of the ZMP to the nearest edge of the support triangle (+ inside)")
+    _legend_below(fig, ax)
+    return fig
+
+
+def _closest_label(closest) -> str:
+    edge = f"edge opposite the {closest.edge} wheel" if closest.edge else "support edge"
+    return edge + (f" ({closest.phase})" if closest.phase else "")
 
 
 def fig_roll(ts, events: Events) -> bytes:
+    """``roll.png``: roll, posture input, strokes and ball-screw forces."""
+    return png(draw_roll(ts, events))
+
+
+def draw_roll(ts, events: Events) -> Figure:
+    """The figure of :func:`fig_roll`."""
     panels = ["roll"]
     if "tau_Nm" in ts.columns or "tau_id_Nm" in ts.columns:
         panels.append("tau")
@@ -163,11 +229,16 @@ def fig_roll(ts, events: Events) -> bytes:
             ax.set_ylabel("axial force [N]")
             ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
-    return png(fig)
+    return fig
 
 
 def fig_spectrum(check, threshold_m: float) -> bytes:
-    """Roll (and τ) amplitude spectra with the cutoff, and the ZMP effect per frequency."""
+    """``spectrum.png``: roll (and τ) amplitude spectra with the cutoff, and the ZMP effect per frequency."""
+    return png(draw_spectrum(check, threshold_m))
+
+
+def draw_spectrum(check, threshold_m: float) -> Figure:
+    """The figure of :func:`fig_spectrum`."""
     fig = new_figure(figsize=(10.0, 6.0), dpi=_DPI, layout="constrained")
     ax, axz = fig.subplots(2, 1, sharex=True)
     spec = check.spectrum
@@ -207,7 +278,7 @@ def fig_spectrum(check, threshold_m: float) -> bytes:
     ax.set_ylim(bottom=max(np.nanmax(amp) * 1e-12, 1e-300))
     ax.legend(loc="lower left", fontsize=8)
     axz.legend(loc="lower left", fontsize=8)
-    return png(fig)
+    return fig
 
 
 def _contact_polygon(analysis) -> np.ndarray:
@@ -215,6 +286,12 @@ def _contact_polygon(analysis) -> np.ndarray:
 
 
 def fig_support(analysis, events: Events, threshold_m: float) -> bytes:
+    """``support.png``: top view of the support triangle, the ZMP path, the flags and the closest-to-tipping instant."""
+    return png(draw_support(analysis, events, threshold_m))
+
+
+def draw_support(analysis, events: Events, threshold_m: float) -> Figure:
+    """The figure of :func:`fig_support`."""
     ts = analysis.timeseries
     fig = new_figure(figsize=(10.0, 5.2), dpi=_DPI, layout="constrained")
     axes = fig.subplots(1, 2)
@@ -225,7 +302,7 @@ def fig_support(analysis, events: Events, threshold_m: float) -> bytes:
     step = max(1, int(math.ceil(zx.size / MAX_PLOT_POINTS)))
     t = ts["time_s"].to_numpy(dtype=float)
     marks = []
-    for flag in events.flags:
+    for flag in events.flags_by_severity():
         q = min(int(np.searchsorted(t, flag.time_s)), t.size - 1)
         if math.isfinite(zx[q]) and math.isfinite(zy[q]):
             marks.append((flag.kind, zx[q], zy[q]))
@@ -242,6 +319,7 @@ def fig_support(analysis, events: Events, threshold_m: float) -> bytes:
             lab = None if kind in labelled else f"{kind} flag"
             labelled.add(kind)
             ax.plot([y], [x], "X", color=FLAG_COLORS.get(kind, "k"), ms=8, label=lab, ls="none")
+        _mark_closest(ax, events.closest_to_tipping, poly)
         ax.set_xlabel("y [mm]  (left ←  → right)")
         ax.set_ylabel("x [mm]  (forward ↑)")
         ax.grid(True, alpha=0.3)
@@ -251,7 +329,9 @@ def fig_support(analysis, events: Events, threshold_m: float) -> bytes:
     axes[0].set_aspect("equal", adjustable="datalim")
     axes[0].invert_xaxis()
     axes[0].set_title("Top view: support polygon and ZMP path")
-    axes[0].legend(loc="lower right", fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncols=min(len(labels), _LEGEND_COLUMNS),
+               frameon=False)
     finite = np.isfinite(zx) & np.isfinite(zy)
     if finite.any():
         span = max(np.ptp(zx[finite]), np.ptp(zy[finite]), 4 * threshold_m * 1e3, 1.0)
@@ -260,4 +340,16 @@ def fig_support(analysis, events: Events, threshold_m: float) -> bytes:
         axes[1].set_ylim(cx - 0.6 * span, cx + 0.6 * span)
     axes[1].set_aspect("equal", adjustable="box")
     axes[1].set_title("ZMP path, zoomed")
-    return png(fig)
+    return fig
+
+
+def _mark_closest(ax, closest, poly: np.ndarray) -> None:
+    """The closest-to-tipping ZMP on a top view, and (thick) the support edge it is nearest to."""
+    if closest is None or not (math.isfinite(closest.zmp_x_m) and math.isfinite(closest.zmp_y_m)):
+        return
+    if closest.edge in CONTACTS:
+        ends = poly[[k for k, name in enumerate(CONTACTS) if name != closest.edge]] * 1e3
+        ax.plot(ends[:, 1], ends[:, 0], color=_CLOSEST_COLOR, lw=3.0, solid_capstyle="round",
+                label=f"nearest edge (opposite {closest.edge})")
+    ax.plot([closest.zmp_y_m * 1e3], [closest.zmp_x_m * 1e3], "*", color=_CLOSEST_COLOR, ms=14, ls="none",
+            mec="k", mew=0.6, label=f"closest to tipping: {closest.margin_m * 1e3:.1f} mm at {closest.time_s:.2f} s")

@@ -25,11 +25,18 @@ from markupsafe import Markup
 
 from zmp_analysis.analysis.events import Events
 
-__all__ = ["FLAG_COLORS", "esc", "mm", "num", "render", "render_report"]
+__all__ = ["FLAG_COLORS", "VERDICT_CLASSES", "esc", "mm", "num", "render", "render_report"]
 
-#: Colour of each flag kind: its name in the report's flag table and its marks in the figures.
-FLAG_COLORS = {"overshoot": "#c0392b", "steady_band": "#d35400", "margin": "#8e44ad", "lift_off": "#111111",
-               "filtered_content": "#b7950b", "roll_residual": "#117a65"}
+#: Colour of each flag kind, by severity (most serious first, as
+#: :data:`~zmp_analysis.analysis.verdict.SEVERITY`): reds for a wheel off the floor
+#: and the ZMP near the support edge, orange and amber for how the ZMP moves
+#: inside it, olive and grey-blue for what the report cannot show or the log
+#: contradicts. Its name in the report's flag table and its marks in the figures.
+FLAG_COLORS = {"lift_off": "#b00020", "margin": "#e53935", "overshoot": "#e67e22", "steady_band": "#d4a017",
+               "filtered_content": "#7d8c1e", "roll_residual": "#5d6d7e"}
+
+#: Page class of each verdict's badge.
+VERDICT_CLASSES = {"unsafe": "bad", "marginal": "warn", "safe": "ok"}
 
 _DEG_PER_RAD = 180 / math.pi
 
@@ -117,7 +124,7 @@ def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes
     summ : dict
         The log's ``summary.json`` content.
     figures : dict of str to bytes
-        PNG files by key: ``zmp``, ``forces``, ``roll``, ``support`` and optionally ``spectrum``.
+        PNG files by key: ``zmp``, ``forces``, ``roll``, ``support``, ``margin`` and optionally ``spectrum``.
     """
     params = summ["event_parameters"]
     return render(
@@ -125,9 +132,11 @@ def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes
         name=summ["log"],
         head=(f"{summ['path'] or summ['log']} · solver {summ['solver']} · robot {summ['robot']} · "
               f"{summ['samples']} samples · {num(summ['duration_s'], 1, '{:.2f}')} s"),
-        status=_status(summ["flag_counts"]),
+        verdict=events.verdict,
+        verdict_class=VERDICT_CLASSES.get(events.verdict, "bad"),
+        verdict_sentence=events.verdict_sentence(),
         summary_rows=_summary_rows(summ, events),
-        flags=[_flag_row(f) for f in events.flags],
+        flags=[_flag_row(f) for f in events.flags_by_severity()],
         figures={key: base64.b64encode(data).decode("ascii") for key, data in figures.items()},
         cutoff_reason=summ.get("cutoff_reason") or "",
         transients=_transient_table(events, params),
@@ -135,15 +144,6 @@ def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes
         metadata=list(summ["metadata"].items()),
         options=[*summ["options"].items(), *params.items()],
     )
-
-
-def _status(counts: dict) -> str:
-    """``"3 flags: 2 overshoot, 1 margin"``, or ``""`` without flags."""
-    total = sum(counts.values())
-    if not total:
-        return ""
-    status = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
-    return f"{total} flag{'s' if total != 1 else ''}: {status}"
 
 
 def _summary_rows(summ: dict, events: Events) -> list[list[str]]:
@@ -156,12 +156,23 @@ def _summary_rows(summ: dict, events: Events) -> list[list[str]]:
          f" (flag above {params['overshoot_threshold_m'] * 1e3:g} mm)"],
         ["smallest support margin", f"{num(summ['min_margin_m'], 1e3, '{:.1f}')} mm at t = {_s(summ['min_margin_time_s'])} s"
          f" (flag below {params['margin_threshold_m'] * 1e3:g} mm)"],
+        ["closest to tipping", _closest_text(summ.get("closest_to_tipping"))],
         ["smallest normal force", ", ".join(f"{k} {num(v, 1, '{:.1f}')} N" for k, v in summ["fz_min_N"].items())],
         ["samples with lift-off", str(summ["lift_off_samples"])],
         *_filter_rows(summ),
         *_actuator_rows(summ.get("actuators") or {}),
         ["steady windows / transients", f"{len(events.steady_windows)} / {len(events.transients)}"],
     ]
+
+
+def _closest_text(closest: dict | None) -> str:
+    """The summary-table cell of the closest-to-tipping instant."""
+    if not closest:
+        return "– (the ZMP is undefined throughout)"
+    edge = f"edge opposite the {closest['edge']} wheel" if closest.get("edge") else "support edge"
+    phase = f", {closest['phase']}" if closest.get("phase") else ""
+    return (f"{num(closest['margin_m'], 1e3, '{:.1f}')} mm from the {edge} at t = {_s(closest['time_s'])} s{phase}; "
+            f"ZMP x {mm(closest['zmp_x_m'])} mm, y {mm(closest['zmp_y_m'])} mm")
 
 
 def _flag_value(value, unit: str) -> str:

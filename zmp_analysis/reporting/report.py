@@ -42,7 +42,7 @@ MAX_PLOT_POINTS = 4000
 
 #: Files of a complete report directory.
 REPORT_FILES = ("report.html", "summary.json", "timeseries.csv", "zmp.png", "forces.png", "roll.png", "support.png",
-                "spectrum.png")
+                "margin.png", "spectrum.png")
 
 
 def report_name(analysis) -> str:
@@ -222,6 +222,7 @@ def _fill(directory: Path, analysis, events: Events | None, summ: dict | None) -
         "forces": fig.fig_forces(ts, events),
         "roll": fig.fig_roll(ts, events),
         "support": fig.fig_support(drawn, events, threshold),
+        "margin": fig.fig_margin(ts, events),
     }
     check = getattr(analysis, "filter_check", None)
     if check is not None:
@@ -259,7 +260,7 @@ def write_report(
     Path
         ``out_dir/<name>/report.html``. Beside it: ``summary.json``,
         ``timeseries.csv`` and the figures ``zmp.png``, ``forces.png``,
-        ``roll.png``, ``support.png`` (and ``spectrum.png`` with a filter check).
+        ``roll.png``, ``support.png``, ``margin.png`` (and ``spectrum.png`` with a filter check).
 
     Notes
     -----

@@ -39,7 +39,10 @@ def build_summary(analysis, events: Events) -> dict:
     -------
     dict
         JSON-ready (NaN as ``None``): ``log``, ``path``, ``samples``,
-        ``duration_s``, ``solver``, ``robot``, ``zmp_y_m`` and ``zmp_x_m``
+        ``duration_s``, ``solver``, ``robot`` (its name), ``robot_model``
+        (the mass properties the log was analysed with: ``total_mass_kg``,
+        ``com_m``, ``roll_inertia_kgm2`` and the ``payload`` of
+        :meth:`~zmp_analysis.model.Robot.payload`), ``zmp_y_m`` and ``zmp_x_m``
         (``min``, ``max``), ``min_margin_m``, ``min_margin_time_s``,
         ``fz_min_N`` (per wheel), ``lift_off_samples``,
         ``steady_zmp_y_max_abs_m`` (largest over the steady windows),
@@ -49,8 +52,11 @@ def build_summary(analysis, events: Events) -> dict:
         logged τ: in N m and normalised by the RMS of the logged τ),
         ``steady_windows``, ``transients``, ``flags``, ``flag_counts``,
         ``event_parameters``, ``cutoff_hz``, ``cutoff_method``,
-        ``cutoff_reason``, ``filtered_content``, ``options`` and the log
-        ``metadata``.
+        ``cutoff_reason``, ``filtered_content``, ``options``, the log
+        ``metadata``, the ``verdict`` (``"unsafe"``, ``"marginal"`` or
+        ``"safe"``), the ``verdict_sentence`` and ``closest_to_tipping``
+        (``time_s``, ``margin_m``, ``edge``, ``zmp_x_m``, ``zmp_y_m``,
+        ``phase``; None if the margin is undefined throughout).
     """
     ts = analysis.timeseries
     t = ts["time_s"].to_numpy(dtype=float)
@@ -70,6 +76,7 @@ def build_summary(analysis, events: Events) -> dict:
         "duration_s": float(t[-1] - t[0]),
         "solver": options.get("solver"),
         "robot": getattr(analysis.robot, "name", None),
+        "robot_model": _robot_model(analysis.robot),
         "zmp_y_m": _range(ts, "zmp_y_m"),
         "zmp_x_m": _range(ts, "zmp_x_m"),
         "min_margin_m": min_margin,
@@ -90,8 +97,23 @@ def build_summary(analysis, events: Events) -> dict:
         "filtered_content": check_dict or None,
         "options": options,
         "metadata": {str(k): str(v) for k, v in dict(getattr(log, "metadata", {}) or {}).items()},
+        "verdict": events.verdict,
+        "verdict_sentence": events.verdict_sentence(),
+        "closest_to_tipping": ev["closest_to_tipping"],
     }
     return jsonable(out)
+
+
+def _robot_model(robot) -> dict | None:
+    """The mass properties of the analysed robot and its payload (None for an object that is no Robot)."""
+    if not hasattr(robot, "composite"):
+        return None
+    return {
+        "total_mass_kg": robot.total_mass_kg,
+        "com_m": robot.composite().com_m.tolist(),
+        "roll_inertia_kgm2": robot.roll_inertia_kgm2,
+        "payload": robot.payload(),
+    }
 
 
 def _range(ts: pd.DataFrame, col: str) -> dict:
