@@ -154,3 +154,38 @@ def test_help_states_the_exit_codes(capsys):
         assert "exit codes:" in out, args
         codes = [line.split()[0] for line in out.split("exit codes:")[1].splitlines() if line.strip()]
         assert codes == ["0", "1", "2", "4", "130,"], args
+
+
+def test_version(capsys):
+    from importlib.metadata import version
+
+    code, out, err = _run(["--version"], capsys)
+    assert code == 0 and err == ""
+    assert out == f"zmp-analyze {version('zmp_analysis')}\n"
+
+
+@pytest.mark.parametrize("kind", ["slash", "directory"])
+def test_simulate_out_must_be_a_file(tmp_path, capsys, kind):
+    # --out dir/ or an existing directory: exit 2, one line, nothing written (not a file named "dir").
+    target = tmp_path / "d"
+    if kind == "directory":
+        target.mkdir()
+    out = str(target) + "/" if kind == "slash" else str(target)
+    code, stdout, err = _run(["simulate", "push", "--out", out], capsys)
+    assert code == 2 and stdout == ""
+    assert len(err.strip().splitlines()) == 1 and "--out" in err
+    assert (target.is_dir() and not any(target.iterdir())) if kind == "directory" else not target.exists()
+
+
+@pytest.mark.parametrize("command", [[], ["simulate"], ["design"], ["model"], ["paper"], ["batch"]])
+def test_every_option_has_help(command, capsys):
+    # Every option of every command says what it is (no bare option in --help).
+    import argparse
+
+    from zmp_analysis.cli import batch, design, model, paper, run, simulate
+
+    module = {"simulate": simulate, "design": design, "model": model, "paper": paper, "batch": batch}
+    parser = (module[command[0]] if command else run).build_parser()
+    bare = [a.option_strings for a in parser._actions if a.option_strings and not a.help]
+    assert bare == [], command
+    del argparse

@@ -431,3 +431,59 @@ def test_bundled_fig13_log_keeps_the_dither_visible():
     basis = np.column_stack([np.sin(2 * math.pi * F_DITH * t), np.cos(2 * math.pi * F_DITH * t)])
     coef, *_ = np.linalg.lstsq(basis, s["roll_rate_rad_s"].to_numpy()[late], rcond=None)
     assert math.hypot(*coef) > A_DITH
+
+
+def test_cli_push_flags_reach_the_simulation(tmp_path):
+    # --push-force-N/-start-s/-end-s/-ramp-s land in the header and in the force column: zero before the
+    # start, F on the plateau, zero after end + ramp (exact: the quintic ramp is clipped to 0 and 1).
+    log = simulate_cli(tmp_path, "push", "--push-force-N", "40", "--push-start-s", "0.5", "--push-end-s", "2.5",
+                       "--push-ramp-s", "0.05", "--duration-s", "3", "--rate-hz", "200")
+    meta, s = log.metadata, log.samples
+    assert [float(meta[k]) for k in ("push_force_N", "push_start_s", "push_end_s", "push_ramp_s")] == [
+        40.0, 0.5, 2.5, 0.05]
+    t, f = s["time_s"].to_numpy(), s["true_force_lateral_N"].to_numpy()
+    assert np.all(f[t <= 0.5] == 0.0) and np.all(f[window(t, 0.55, 2.5)] == 40.0) and np.all(f[t >= 2.55] == 0.0)
+    # hand: the lean settles at atan(F/(Mg)) = 5.6 deg; tol 1e-4 rad: 1.95 s after the ramp the slowest
+    # closed-loop mode (-3.0 rad/s) has decayed to e^-5.9 of the 0.1 rad step, ~3e-4 -> bounded by 1e-3
+    assert s["true_roll_rad"].to_numpy()[at_time(t, 2.5)] == pytest.approx(math.atan(40.0 / (M * G)), abs=1e-3)
+
+
+def at_time(t, t_s):
+    return int(np.argmin(np.abs(t - t_s)))
+
+
+def test_cli_turning_flags_reach_the_simulation(tmp_path):
+    # --turn-speed-m-s and --turn-yaw-rate-rad-s set the cruise speed and the steady yaw rate (header,
+    # ground-truth columns) and so the steady lean -atan(v w / g) (hand, as in the default turn above).
+    log = simulate_cli(tmp_path, "turning", "--turn-speed-m-s", "2", "--turn-yaw-rate-rad-s", "1.2",
+                       "--duration-s", "7.9", "--rate-hz", "100")
+    meta, s = log.metadata, log.samples
+    assert float(meta["turn_speed_m_s"]) == 2.0 and float(meta["turn_yaw_rate_rad_s"]) == 1.2
+    t = s["time_s"].to_numpy()
+    i = at_time(t, 7.9)
+    assert s["true_v_m_s"].iloc[i] == 2.0 and s["true_yaw_rate_rad_s"].iloc[i] == 1.2  # exact: plateau of the ramp
+    # tol 1e-5 rad: 3.9 s after the ramp the slowest mode (-3.0 rad/s) has decayed to e^-11.7 of 0.24 rad
+    assert s["true_roll_rad"].iloc[i] == pytest.approx(-math.atan(2.0 * 1.2 / G), abs=1e-5)
+
+
+@pytest.mark.parametrize("args,flag", [
+    (["turning", "--push-force-N", "40"], "--push-force-N"),
+    (["push", "--turn-yaw-rate-rad-s", "1"], "--turn-yaw-rate-rad-s"),
+    (["push", "--kp-Nm-rad", "3000"], "--kp-Nm-rad"),
+    (["push", "--controller", "conventional", "--kc", "-90"], "--kc"),
+    (["push", "--noise", "--noise-scale", "2"], "--noise-scale"),
+])
+def test_cli_refuses_an_option_the_run_would_ignore(tmp_path, capsys, args, flag):
+    code = cli_main(["simulate", *args, "--out", str(tmp_path / "x.csv")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and flag in err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_every_simulation_option_has_a_flag():
+    # Each SimulationOptions field is reachable from the command line (noise through --noise/--noise-scale).
+    from dataclasses import fields
+
+    from zmp_analysis.cli.simulate import OPTION_FIELDS
+
+    assert {f.name for f in fields(zs.SimulationOptions)} == {name for _a, name in OPTION_FIELDS} | {"noise"}

@@ -10,6 +10,9 @@ Exit codes: 0 success; 1 a log failed in a batch, or a flag was raised with
 4 the solver failed on accepted input (one line on stderr); 130, 143, 129
 interrupted by SIGINT (Ctrl-C), SIGTERM, SIGHUP (one line on stderr; worker
 processes stopped, no half-written output left).
+
+``zmp-analyze --version`` prints ``zmp-analyze <version>`` (the installed
+package's version) and exits 0.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from __future__ import annotations
 import sys
 
 from zmp_analysis.cli import batch, design, model, paper, run, simulate
-from zmp_analysis.cli.common import EXIT_USAGE, UsageError, exit_code_for
+from zmp_analysis.cli.common import EXIT_OK, EXIT_USAGE, UsageError, exit_code_for
 from zmp_analysis.errors import ZmpError, one_line
 
 __all__ = ["main"]
@@ -34,6 +37,11 @@ def main(argv=None) -> int:
     try:
         # SIGTERM and SIGHUP unwind like Ctrl-C: every cleanup on the way runs.
         with interruptible():
+            if argv[:1] == ["--version"]:
+                from zmp_analysis import __version__
+
+                print(f"zmp-analyze {__version__}")
+                return EXIT_OK
             if argv and argv[0] in _HANDLERS:
                 return _HANDLERS[argv[0]](argv[1:])
             if not argv:

@@ -25,7 +25,8 @@ def build_parser() -> Parser:
     p.add_argument("paths", nargs="+", metavar="PATH|GLOB", help="log files, directories or glob patterns")
     add_analysis_options(p)
     p.add_argument("--jobs", type=positive_int, default=1, help="worker processes (default 1)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="dask.distributed scheduler address")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="dask.distributed scheduler address (default: none, local worker processes)")
     p.add_argument(
         "--scheduler-timeout", type=positive_float, default=None, metavar="S",
         help="with --scheduler: seconds to wait for a dask worker, at the start and after all were lost "

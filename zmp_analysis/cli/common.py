@@ -113,17 +113,29 @@ def add_robot_option(p: argparse.ArgumentParser) -> None:
 
 def add_compensator_options(p: argparse.ArgumentParser) -> None:
     """``--preset``, ``--kc``, ``--w1-hz``, ``--w2-hz``: the roll-rate compensator."""
-    p.add_argument("--preset", default="default", help="controller preset: default or paper")
-    p.add_argument("--kc", type=float, default=None, help="compensator gain Kc [N m s/rad]")
-    p.add_argument("--w1-hz", type=float, default=None, help="compensator zero ω1/2π [Hz]")
-    p.add_argument("--w2-hz", type=float, default=None, help="compensator pole ω2/2π [Hz]")
+    from zmp_analysis.controller.parameters import PRESETS
+
+    d = PRESETS["default"]
+    p.add_argument(
+        "--preset", default="default", choices=tuple(PRESETS),
+        help=f"compensator preset whose values fill the unset --kc, --w1-hz, --w2-hz (default: default, "
+             f"Kc {d.kc_Nm_s_rad:g}, {d.w1_hz:g} Hz, {d.w2_hz:g} Hz; paper: the printed Kc "
+             f"{PRESETS['paper'].kc_Nm_s_rad:g}, unstable)",
+    )
+    p.add_argument("--kc", type=float, default=None,
+                   help=f"compensator gain Kc [N m s/rad] (default: the preset's, {d.kc_Nm_s_rad:g})")
+    p.add_argument("--w1-hz", type=float, default=None,
+                   help=f"compensator zero ω1/2π [Hz] (default: the preset's, {d.w1_hz:g})")
+    p.add_argument("--w2-hz", type=float, default=None,
+                   help=f"compensator pole ω2/2π [Hz] (default: the preset's, {d.w2_hz:g})")
 
 
 def add_analysis_options(p: argparse.ArgumentParser) -> None:
     """The options of a log analysis, shared by the run command and ``batch``."""
     p.add_argument("--out", default="reports", type=Path, help="output directory (default: reports)")
     add_robot_option(p)
-    p.add_argument("--solver", default="exudyn", choices=("exudyn", "newton-euler"), help="contact-force solver")
+    p.add_argument("--solver", default="exudyn", choices=("exudyn", "newton-euler"),
+                   help="contact-force solver: the exudyn multibody replay or the Newton-Euler path (default exudyn)")
     p.add_argument(
         "--cutoff-hz", type=cutoff, default=None, metavar="F|auto",
         help="low-pass cutoff before differentiation [Hz], or auto (default): chosen per log by Winter's "
@@ -140,7 +152,7 @@ def add_analysis_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--margin-threshold-m", type=float, default=None, help="support margin flag threshold [m] (default 0.05)"
     )
-    p.add_argument("--fail-on-flag", action="store_true", help="exit 1 when any flag is raised")
+    p.add_argument("--fail-on-flag", action="store_true", help="exit 1 when any flag is raised (default: exit 0)")
     p.add_argument(
         "--replay-jobs", type=positive_int, default=None, metavar="N",
         help="processes one log's exudyn replay is split over (default: the cores, up to "

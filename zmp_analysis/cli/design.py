@@ -23,9 +23,11 @@ def build_parser() -> Parser:
                epilog=EXIT_CODES_HELP + "\n  with --fail-if-unstable, 1 also: the closed loop is unstable")
     add_robot_option(p)
     add_compensator_options(p)
-    p.add_argument("--out", type=Path, default=None, help="directory for the figures")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--fail-if-unstable", action="store_true", help="exit 1 when the closed loop is unstable")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="directory to draw the design figures into (default: no figures)")
+    p.add_argument("--json", action="store_true", help="print JSON (default: text)")
+    p.add_argument("--fail-if-unstable", action="store_true",
+                   help="exit 1 when the closed loop is unstable (default: exit 0 whatever the verdict)")
     return p
 
 

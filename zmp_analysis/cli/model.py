@@ -13,7 +13,7 @@ def build_parser() -> Parser:
     """The parser of ``zmp-analyze model``."""
     p = Parser(prog="zmp-analyze model", description="Mass properties of the robot description.")
     add_robot_option(p)
-    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--json", action="store_true", help="print JSON (default: text)")
     return p
 
 
