@@ -180,12 +180,9 @@ def test_simulate_out_must_be_a_file(tmp_path, capsys, kind):
 @pytest.mark.parametrize("command", [[], ["simulate"], ["design"], ["model"], ["paper"], ["batch"]])
 def test_every_option_has_help(command, capsys):
     # Every option of every command says what it is (no bare option in --help).
-    import argparse
-
     from zmp_analysis.cli import batch, design, model, paper, run, simulate
 
     module = {"simulate": simulate, "design": design, "model": model, "paper": paper, "batch": batch}
     parser = (module[command[0]] if command else run).build_parser()
     bare = [a.option_strings for a in parser._actions if a.option_strings and not a.help]
     assert bare == [], command
-    del argparse
