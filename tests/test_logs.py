@@ -79,16 +79,45 @@ BROKEN = [
 ]
 
 
+#: Fixtures refused only by a strict read (a plain one drops the unknown column).
+STRICT_ONLY = {"bad_unknown_suffix.csv"}
+
+
 @pytest.mark.parametrize("name, line, column, phrases", BROKEN, ids=[b[0] for b in BROKEN])
 def test_broken_fixture_names_file_line_column_and_problem(name, line, column, phrases):
     path = DATA / name
-    message = _error_of(path)
+    message = _error_of(path, strict=name in STRICT_ONLY)
     if line is not None:
         assert f"line {line}" in message, message
     if column is not None:
         assert f"column {column!r}" in message, message
     for phrase in phrases:
         assert phrase in message, message
+
+
+def test_unknown_column_is_dropped_with_a_notice_unless_strict(capsys):
+    # Fails if a plain read refuses the column of no known suffix, keeps it, or says
+    # so in anything but one stderr line naming the file, the header line and the column.
+    path = DATA / "bad_unknown_suffix.csv"
+    log = read_log(path)
+    assert list(log.samples.columns) == list(REQUIRED_COLUMNS)
+    err = capsys.readouterr().err
+    assert err.startswith(f"{path}, line 3 (header): notice: column 'pitch_degrees': dropped")
+    assert err.count("\n") == 1 and err.endswith("\n")
+
+
+def test_every_header_problem_is_in_the_one_message(tmp_path):
+    # Fails if a header with several problems is refused at the first only.
+    path = tmp_path / "several.csv"
+    path.write_text("time_s,roll_rad,wheel_left_rad_s,wheel_right_rad_s,a_x,b_y,roll_deg,c d\n"
+                    + "0.0,0,0,0,1,2,0,3\n" * 1)
+    message = _error_of(path, strict=True)
+    assert message.startswith(f"{path}, line 1 (header): ")
+    for piece in ("columns 'a_x', 'b_y': unknown unit suffix", "column 'c d': invalid column name",
+                  "'roll_rad' and 'roll_deg' both give roll_rad"):
+        assert piece in message, message
+    # Not strict: the unknown columns would be dropped, the duplicate still refuses, naming them too.
+    assert "columns 'a_x', 'b_y': unknown unit suffix" in _error_of(path)
 
 
 def test_error_message_format_is_file_line_where_column_problem():
@@ -194,6 +223,9 @@ def test_round_trip_after_unit_conversion_is_bit_exact(tmp_path):
     ("tau_Nm", "tau", "_Nm"),
     ("fz_left_N", "fz_left", "_N"),
     ("inertia_kgm2", "inertia", "_kgm2"),
+    ("wheel_left_rpm", "wheel_left", "_rpm"),
+    ("battery_V", "battery", "_V"),
+    ("motor_A", "motor", "_A"),
     ("pitch_degrees", None, None),
     ("time_S", None, None),
     ("_s", None, None),
@@ -217,6 +249,7 @@ _UNIT_DEFINITIONS = {
     "_deg": ("_rad", math.radians(1.0)),
     "_deg_s": ("_rad_s", math.radians(1.0)),
     "_deg_s2": ("_rad_s2", math.radians(1.0)),
+    "_rpm": ("_rad_s", 2.0 * math.pi / 60.0),  # one turn (2 pi rad) per 60 s
 }
 
 

@@ -357,6 +357,7 @@ def analyze(
     options: AnalysisOptions | None = None,
     solver: str | None = None,
     aliases=None,
+    strict: bool = False,
     min_samples: int = 10,
     chunk_samples: int | None = None,
     progress: Callable[[float], object] | None = None,
@@ -366,9 +367,10 @@ def analyze(
     Parameters
     ----------
     log : LogData or path
-        The log, or a path to read with the :func:`physical_limits` of the
-        options (a log no motion of the robot can produce is a
-        :class:`~zmp_analysis.errors.LogFormatError`). A path to a file of
+        The log, or a path to read; either is held to the :func:`physical_limits`
+        of the options (a log no motion of the robot can produce is a
+        :class:`~zmp_analysis.errors.LogFormatError`, with the message reading
+        the path gives; :meth:`~zmp_analysis.io.logfile.LogData.check_limits`). A path to a file of
         more than :data:`~zmp_analysis.analysis.chunks.LONG_LOG_SAMPLES` lines
         is streamed (see the module notes).
     robot : Robot or path, optional
@@ -379,6 +381,9 @@ def analyze(
         Overrides ``options.solver``.
     aliases : mapping or path-like, optional
         Column aliases for reading a path (:func:`~zmp_analysis.io.logfile.read_log`).
+    strict : bool
+        Reading a path: refuse unknown columns and aliases naming no column
+        (default: dropped and ignored, with a notice on stderr).
     min_samples : int
         Fewest samples a log read from a path may have [-].
     chunk_samples : int, optional
@@ -397,14 +402,16 @@ def analyze(
     """
     options = resolve_options(options, solver)
     _check_chunk_samples(chunk_samples)
-    if not isinstance(log, LogData):
-        limits = physical_limits(options)
+    limits = physical_limits(options)
+    if isinstance(log, LogData):
+        log.check_limits(limits)  # as a read of the path does
+    else:
         if chunk_samples is None and not is_long_log(log):
-            log = read_log(log, aliases=aliases, min_samples=min_samples, limits=limits)
+            log = read_log(log, aliases=aliases, min_samples=min_samples, limits=limits, strict=strict)
         else:
             scan = None if progress is None else (lambda f: progress(_SCAN_SHARE * f))
             log = LogStream(log, aliases=aliases, min_samples=min_samples, limits=limits, progress=scan,
-                            keep_columns=_SPECTRUM_COLUMNS)
+                            keep_columns=_SPECTRUM_COLUMNS, strict=strict)
             chunk_samples = chunks.DEFAULT_CHUNK_SAMPLES if chunk_samples is None else chunk_samples
     if not isinstance(robot, Robot):
         robot = load_robot(robot)

@@ -14,6 +14,7 @@ from zmp_analysis.cli.common import (
     check_out_dir,
     positive_float,
     positive_int,
+    read_options,
 )
 
 __all__ = ["build_parser", "run"]
@@ -51,6 +52,7 @@ def run(argv) -> int:
         scheduler=args.scheduler,
         scheduler_timeout_s=args.scheduler_timeout if args.scheduler_timeout is not None else DEFAULT_SCHEDULER_TIMEOUT_S,
         progress=sys.stderr.isatty(),
+        **read_options(args),
     )
     print(result.describe())
     if result.failed:

@@ -29,6 +29,7 @@ __all__ = [
     "add_compensator_options",
     "add_analysis_options",
     "analysis_options",
+    "read_options",
     "check_out_dir",
     "progress_bar",
 ]
@@ -134,6 +135,16 @@ def add_analysis_options(p: argparse.ArgumentParser) -> None:
     """The options of a log analysis, shared by the run command and ``batch``."""
     p.add_argument("--out", default="reports", type=Path, help="output directory (default: reports)")
     add_robot_option(p)
+    p.add_argument(
+        "--aliases", default=None, metavar="TOML",
+        help="column aliases: a TOML file with a table [aliases] of name_in_file = \"canonical_name\" "
+             "(docs/log_format.md)",
+    )
+    p.add_argument(
+        "--strict", action="store_true",
+        help="refuse a log with a column of no known unit suffix, or an alias naming no column "
+             "(default: dropped and ignored, with a notice on stderr)",
+    )
     p.add_argument("--solver", default="exudyn", choices=("exudyn", "newton-euler"),
                    help="contact-force solver: the exudyn multibody replay or the Newton-Euler path (default exudyn)")
     p.add_argument(
@@ -173,6 +184,17 @@ def analysis_options(args, default_replay_jobs: int = 1):
     if args.filtered_threshold_m is not None:
         kwargs["filtered_threshold_m"] = args.filtered_threshold_m
     return AnalysisOptions(**kwargs)
+
+
+def read_options(args) -> dict:
+    """``aliases`` (the alias file loaded once, or None) and ``strict`` from the parsed options.
+
+    A bad alias file is a :class:`~zmp_analysis.errors.LogFormatError` naming it.
+    """
+    from zmp_analysis.io.rules import load_aliases
+
+    aliases = None if args.aliases is None else load_aliases(args.aliases, args.aliases)
+    return {"aliases": aliases, "strict": bool(args.strict)}
 
 
 def check_out_dir(out: Path) -> None:

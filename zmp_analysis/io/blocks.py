@@ -38,15 +38,16 @@ from zmp_analysis.io.csvtext import (
 )
 from zmp_analysis.io.rules import (
     RowLocator,
-    canonical_columns,
     check_reader_arguments,
     check_values,
     column_order,
     first_bound_error,
     first_gap_error,
+    header_plan,
     load_aliases,
     log_error,
     median_step_error,
+    print_notice,
     sample_count_error,
     samples_frame,
 )
@@ -87,6 +88,12 @@ class BlockReader:
         Bytes read at most (the size of the file when it was validated).
     progress : callable, optional
         Called with the bytes read so far after each block.
+    strict : bool
+        Refuse unknown columns and aliases naming no column instead of
+        dropping and ignoring them (:func:`~zmp_analysis.io.rules.header_plan`).
+    notice : callable, optional
+        Called with the one-line notice of what the header leaves out, if any,
+        once the whole file is accepted (a refused file gives its error alone).
 
     Attributes
     ----------
@@ -96,6 +103,8 @@ class BlockReader:
         The ``# key: value`` lines (once the header has been read).
     columns : tuple of str
         Canonical SI column names, ``time_s`` first (once the header has been read).
+    source_columns : dict of str to str
+        The name in the file of each canonical column (once the header has been read).
     n_samples : int
         Data rows read so far (all of them after the pass).
     bytes_read : int
@@ -104,7 +113,8 @@ class BlockReader:
 
     def __init__(self, path, aliases: dict[str, str] | None = None, min_samples: int = 10,
                  limits: PhysicalLimits | None = None, block_bytes: int = READ_BLOCK_BYTES,
-                 size_limit: int | None = None, progress: Callable[[int], object] | None = None) -> None:
+                 size_limit: int | None = None, progress: Callable[[int], object] | None = None,
+                 strict: bool = False, notice: Callable[[str], object] | None = None) -> None:
         check_reader_arguments(min_samples, limits)
         self.path = path
         self.label = os.fsdecode(path)
@@ -114,8 +124,11 @@ class BlockReader:
         self._block_bytes = int(block_bytes)
         self._size_limit = size_limit
         self._progress = progress
+        self._strict = bool(strict)
+        self._notice = notice
         self.metadata: dict[str, str] = {}
         self.columns: tuple[str, ...] = ()
+        self.source_columns: dict[str, str] = {}
         self.n_samples = 0
         self.bytes_read = 0
 
@@ -130,6 +143,7 @@ class BlockReader:
         self._prev = None  # (values, cells) of the last row read
         self._gap = self._bound = None  # the first limit errors, raised after the last block
         self._times: list[np.ndarray] = []
+        self._pending_notice = None
         self.n_samples = 0
         for text in text_blocks(self.path, self.label, check, self._block_bytes, self._size_limit):
             self.bytes_read = check.offset
@@ -143,6 +157,8 @@ class BlockReader:
                 yield frame
         self.bytes_read = check.offset
         self._finish(check.nonblank)
+        if self._pending_notice is not None and self._notice is not None:
+            self._notice(self._pending_notice)
 
     def _block(self, lines: list[str], first_line: int) -> pd.DataFrame | None:
         """The samples of a block's lines (None if it has no data rows); raises at a problem."""
@@ -152,9 +168,12 @@ class BlockReader:
                 return None
             self.metadata, header_index, self._names = parse_head(self._head, self.label)
             self._header_line = header_index + 1
-            self._plan = canonical_columns(self._names, RowLocator(self.label, self._header_line),
-                                           self._aliases)
+            self._plan, notice = header_plan(self._names, RowLocator(self.label, self._header_line),
+                                             self._aliases, strict=self._strict)
+            self._pending_notice = notice  # shown once the file is accepted
+            self._positions = [self._names.index(source) for source, _c, _u in self._plan]
             self.columns = tuple(column_order(self._plan))
+            self.source_columns = {canonical: source for source, canonical, _u in self._plan}
             lines, first_line = self._head[header_index + 1:], header_index + 2
             self._head = []
         row_lines, kept = data_lines(lines, 0, first_line)
@@ -202,7 +221,7 @@ class BlockReader:
         if frame.shape != (len(kept), len(self._names)):
             return None
         return {canonical: unit.to_si(frame.iloc[:, position].to_numpy(dtype=np.float64, copy=True))
-                for position, (_source, canonical, unit) in enumerate(self._plan)}
+                for position, (_source, canonical, unit) in zip(self._positions, self._plan)}
 
     def _extended(self, values: dict[str, np.ndarray], cells: dict[str, tuple[str, ...]] | None,
                   rows: RowLocator):
@@ -286,6 +305,12 @@ class LogStream:
     keep_columns : iterable of str
         Canonical columns gathered for every sample during the validation
         (those present), in :attr:`kept`; ``time_s`` always is.
+    strict : bool
+        Refuse unknown columns, as ``read_log(..., strict=True)``.
+    notice : callable, optional
+        Called once, during the validation, with the notice of the columns
+        dropped and the aliases ignored; default: printed on stderr, as
+        ``read_log`` does (None: not shown).
 
     Attributes
     ----------
@@ -307,20 +332,22 @@ class LogStream:
 
     def __init__(self, path, aliases=None, min_samples: int = 10, limits: PhysicalLimits | None = None,
                  block_bytes: int = READ_BLOCK_BYTES, progress: Callable[[float], object] | None = None,
-                 keep_columns=()) -> None:
+                 keep_columns=(), strict: bool = False,
+                 notice: Callable[[str], object] | None = print_notice) -> None:
         check_reader_arguments(min_samples, limits)
         self.label = os.fsdecode(path)
         self.path = Path(self.label)
         self._aliases = load_aliases(aliases, self.label)
         self._min_samples = min_samples
         self._block_bytes = int(block_bytes)
+        self._strict = bool(strict)
         try:
             self._signature = self._stat()
         except OSError as exc:
             raise file_error(exc, self.label) from None
         size = self._signature[0]
         report = None if progress is None else (lambda done: progress(min(1.0, done / size) if size else 1.0))
-        reader = self._reader(report, limits)
+        reader = self._reader(report, limits, notice)
         wanted = ("time_s", *keep_columns)
         parts: dict[str, list[np.ndarray]] = {}
         try:
@@ -338,9 +365,10 @@ class LogStream:
         self.n_samples = reader.n_samples
         self.kept = pd.DataFrame({name: np.concatenate(p) for name, p in parts.items()}, copy=False)
 
-    def _reader(self, progress=None, limits: PhysicalLimits | None = None) -> BlockReader:
+    def _reader(self, progress=None, limits: PhysicalLimits | None = None, notice=None) -> BlockReader:
         return BlockReader(self.path, self._aliases, self._min_samples, limits, self._block_bytes,
-                           size_limit=self._signature[0], progress=progress)
+                           size_limit=self._signature[0], progress=progress, strict=self._strict,
+                           notice=notice)
 
     def _stat(self) -> tuple[int, int]:
         st = os.stat(self.path)

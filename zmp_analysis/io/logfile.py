@@ -4,7 +4,8 @@ A log is a CSV file: optional leading metadata lines ``# key: value``, one heade
 row, then one row per sample. Column names carry their unit as a suffix
 (``roll_rad``, ``wheel_left_rad_s``; :mod:`zmp_analysis.io.units`). Accepted
 non-SI variants (``_deg``, ``_deg_s``, ``_mm``, ``_ms``, ...) are converted to SI
-once, on read; every other suffix is rejected. A column-alias map (a mapping or
+once, on read. A column with no known unit suffix is dropped with a one-line
+notice on stderr (refused with ``strict=True``). A column-alias map (a mapping or
 a TOML file with an ``[aliases]`` table) lets a recorded log with other column
 names be read.
 
@@ -42,15 +43,17 @@ from zmp_analysis.io.files import write_atomic
 from zmp_analysis.io.rules import (
     IN_MEMORY,
     RowLocator,
+    accepted_names,
     check_limits,
     check_reader_arguments,
     check_values,
     column_order,
     frame_values,
     load_aliases,
+    print_notice,
     samples_frame,
 )
-from zmp_analysis.io.units import PhysicalLimits
+from zmp_analysis.io.units import REQUIRED_COLUMNS, UNIT_SUFFIXES, PhysicalLimits, split_unit_suffix
 
 __all__ = ["MEMORY_HINT", "LogData", "read_log", "write_log"]
 
@@ -77,11 +80,15 @@ class LogData:
         The ``# key: value`` header lines, in file order.
     path : pathlib.Path or None
         File the log was read from (None if built in memory).
+    source_columns : dict of str to str
+        The name each canonical column had where it was read (``{"time_s":
+        "t_ms"}``), for messages; a column not listed is named canonically.
     """
 
     samples: pd.DataFrame
     metadata: dict[str, str] = field(default_factory=dict)
     path: Path | None = None
+    source_columns: dict[str, str] = field(default_factory=dict)
 
     @classmethod
     def from_frame(cls, frame: pd.DataFrame, metadata: Mapping[str, str] | None = None, *,
@@ -126,7 +133,37 @@ class LogData:
         if limits is not None:
             check_limits(plan, values, rows, limits)
         meta = checked_metadata(metadata or {}, label)
-        return cls(samples_frame(plan, values), meta, None if path is None else Path(path))
+        sources = {canonical: source for source, canonical, _u in plan}
+        return cls(samples_frame(plan, values), meta, None if path is None else Path(path), sources)
+
+    def check_limits(self, limits: PhysicalLimits) -> None:
+        """Refuse samples beyond ``limits`` as reading the file with them would.
+
+        The required columns are checked (finite, time strictly increasing) and
+        then held to ``limits`` in the reader's order: the median time step, the
+        first gap, the first roll or wheel rate beyond its bound. The messages
+        name the file and the columns as read (:attr:`source_columns`); rows
+        are given as ``index <i>`` (0-based), not as file lines.
+
+        Raises
+        ------
+        LogFormatError
+            A required column missing or not finite, time not increasing, or a
+            value beyond ``limits``.
+        """
+        check_reader_arguments(1, limits)
+        rows = RowLocator(IN_MEMORY if self.path is None else str(self.path))
+        missing = [c for c in REQUIRED_COLUMNS if c not in self.samples.columns]
+        if missing:
+            wanted = "; ".join(f"{c} (accepted: {', '.join(accepted_names(c))})" for c in missing)
+            raise rows.error(f"missing required column(s) {wanted}; found columns: "
+                             + ", ".join(map(str, self.samples.columns)))
+        plan = [(self.source_columns.get(c, c), c, UNIT_SUFFIXES[split_unit_suffix(c)[1].suffix])
+                for c in REQUIRED_COLUMNS]
+        values = {c: self.samples[c].to_numpy(dtype=np.float64) for c in REQUIRED_COLUMNS}
+        check_values(plan, values, rows, 1)
+        if limits is not None:
+            check_limits(plan, values, rows, limits)
 
     @property
     def time_s(self) -> np.ndarray:
@@ -163,11 +200,12 @@ class LogData:
 
     def copy(self) -> LogData:
         """Independent copy (samples and metadata copied; same path)."""
-        return LogData(self.samples.copy(deep=True), dict(self.metadata), self.path)
+        return LogData(self.samples.copy(deep=True), dict(self.metadata), self.path, dict(self.source_columns))
 
 
 def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.PathLike | None = None,
-             min_samples: int = 10, limits: PhysicalLimits | None = None) -> LogData:
+             min_samples: int = 10, limits: PhysicalLimits | None = None, *,
+             strict: bool = False) -> LogData:
     """Read and validate a log file.
 
     Parameters
@@ -178,8 +216,8 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
     aliases : mapping of str to str, or path-like, optional
         ``{name_in_file: canonical_or_variant_name}``, or a TOML file holding that
         mapping as a table ``[aliases]``. Applied before unit conversion, so
-        ``{"imu_roll_deg": "roll_deg"}`` works. Aliases naming absent columns are
-        ignored.
+        ``{"imu_roll_deg": "roll_deg"}`` works. An alias naming no column of the
+        file is ignored, with a notice (refused if ``strict``).
     min_samples : int
         Fewest samples accepted [-] (shorter logs cannot be analysed).
     limits : PhysicalLimits, optional
@@ -188,6 +226,10 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
         step of microseconds (time column in the wrong unit), a gap in the time
         stamps too long to interpolate across (see :class:`PhysicalLimits`).
         Default: not checked (any finite value is accepted).
+    strict : bool
+        Refuse a column with no known unit suffix and an alias naming no
+        column. Default: such a column is dropped and the alias ignored, with
+        one notice line on stderr naming them.
 
     Returns
     -------
@@ -200,8 +242,10 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
         Missing file, not a regular file (a device, a pipe), empty or binary
         file, a line longer than :data:`MAX_LINE_BYTES`, malformed metadata or a
         metadata key or value longer than :data:`MAX_METADATA_CHARS`, malformed
-        alias TOML, bad header (unknown unit suffix, duplicate or missing required
-        column), header only, ragged row, non-numeric / NaN / inf cell, time not
+        alias TOML, bad header (empty, duplicate or missing required column, an
+        alias to a name that cannot be read; with ``strict`` an unknown unit
+        suffix or an alias naming no column; every problem of the header in the
+        one message), header only, ragged row, non-numeric / NaN / inf cell, time not
         strictly increasing, fewer than ``min_samples`` samples, with ``limits`` a
         value beyond them, and a file too large for the memory left. One-line
         message naming the file, line, column and problem. The file is read
@@ -214,13 +258,14 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
     """
     check_reader_arguments(min_samples, limits)
     label = os.fsdecode(path)
-    reader = BlockReader(Path(label), load_aliases(aliases, label), min_samples, limits)
+    reader = BlockReader(Path(label), load_aliases(aliases, label), min_samples, limits,
+                         strict=strict, notice=print_notice)
     try:
         frames = list(reader)
         samples = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
     except MemoryError:
         raise memory_error(label, MEMORY_HINT) from None
-    return LogData(samples, reader.metadata, Path(label))
+    return LogData(samples, reader.metadata, Path(label), dict(reader.source_columns))
 
 
 def write_log(log: LogData, path: str | os.PathLike) -> Path:

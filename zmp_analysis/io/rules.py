@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import sys
 import tomllib
 from collections.abc import Mapping
 
@@ -42,6 +43,8 @@ __all__ = [
     "log_error",
     "RowLocator",
     "load_aliases",
+    "header_plan",
+    "print_notice",
     "canonical_columns",
     "check_values",
     "sample_count_error",
@@ -170,42 +173,90 @@ def load_aliases(aliases, label: str) -> dict[str, str]:
 
 
 
-def canonical_columns(names: list[str], rows: RowLocator,
-                       aliases: Mapping[str, str]) -> ColumnPlan:
-    """Map source column names to (source, canonical, unit), checking every rule."""
-    plan = []
-    by_canonical: dict[str, str] = {}
+_INVALID_NAME = "invalid column name: use only letters, digits and '_' (map it with an alias)"
+_UNKNOWN_SUFFIX = "unknown unit suffix; known suffixes: " + " ".join(UNIT_SUFFIXES)
+
+
+def _columns_part(columns: list[str], problem: str) -> str:
+    """``column 'a': problem`` or ``columns 'a', 'b': problem``."""
+    named = ", ".join(repr(c) for c in columns)
+    return f"column{'s' if len(columns) > 1 else ''} {named}: {problem}"
+
+
+def header_plan(names: list[str], rows: RowLocator, aliases: Mapping[str, str], *,
+                strict: bool = False) -> tuple[ColumnPlan, str | None]:
+    """The column plan of a header, and the notice about what it leaves out (or None).
+
+    A column whose name (after its alias) is not a name with a known unit suffix
+    is *unknown*: dropped, and named in the notice, unless ``strict``; so is an
+    alias naming no column of the header. Refused, whatever ``strict``: an empty
+    or duplicate column name, an alias to a name that cannot be read, two
+    columns giving one canonical name, a missing required column. A refused
+    header names every problem it has in one line (the unknown columns too).
+    """
+    problems: list[tuple[str | None, str]] = []  # (column shown, problem)
+    unknown: dict[str, list[str]] = {}  # problem -> columns it drops
     seen: dict[str, int] = {}
     for position, source in enumerate(names, 1):
         if not source:
-            raise rows.error(f"empty column name (column {position})", header=True)
-        if source in seen:
-            raise rows.error(f"duplicate column (columns {seen[source]} and {position})",
-                             column=source, header=True)
-        seen[source] = position
-    for source in names:
+            problems.append((None, f"empty column name (column {position})"))
+        elif source in seen:
+            problems.append((source, f"duplicate column (columns {seen[source]} and {position})"))
+        else:
+            seen[source] = position
+    plan: ColumnPlan = []
+    by_canonical: dict[str, str] = {}
+    for source in seen:
         name = aliases.get(source, source)
         shown = source if name == source else f"{source} (alias {name})"
-        if not _NAME_RE.fullmatch(name):
-            raise rows.error("invalid column name: use only letters, digits and '_' "
-                             "(map it with an alias)", column=shown, header=True)
-        split = split_unit_suffix(name)
+        split = split_unit_suffix(name) if _NAME_RE.fullmatch(name) else None
         if split is None:
-            raise rows.error("unknown unit suffix; known suffixes: "
-                             + " ".join(UNIT_SUFFIXES), column=shown, header=True)
+            problem = _INVALID_NAME if not _NAME_RE.fullmatch(name) else _UNKNOWN_SUFFIX
+            if name != source:  # an alias is written on purpose: to a name the reader reads
+                problems.append((shown, problem))
+            else:
+                unknown.setdefault(problem, []).append(shown)
+            continue
         base, unit = split
         canonical = base + unit.si_suffix
         if canonical in by_canonical:
-            raise rows.error(f"duplicate column: {by_canonical[canonical]!r} and {source!r} "
-                             f"both give {canonical}", column=source, header=True)
+            problems.append((source, f"duplicate column: {by_canonical[canonical]!r} and {source!r} "
+                                     f"both give {canonical}"))
+            continue
         by_canonical[canonical] = source
         plan.append((source, canonical, unit))
+    absent = [a for a in aliases if a not in seen]
+    absent_part = (f"alias{'es' if len(absent) > 1 else ''} {', '.join(repr(a) for a in absent)} "
+                   f"match{'' if len(absent) > 1 else 'es'} no column") if absent else None
     missing = [c for c in REQUIRED_COLUMNS if c not in by_canonical]
     if missing:
         wanted = "; ".join(f"{c} (accepted: {', '.join(accepted_names(c))})" for c in missing)
-        raise rows.error(f"missing required column(s) {wanted}; found columns: "
-                         + (", ".join(names) if names else "none"), header=True)
-    return plan
+        problems.append((None, f"missing required column(s) {wanted}; found columns: "
+                               + (", ".join(names) if names else "none")))
+    if problems or (strict and (unknown or absent)):
+        parts = [(columns, problem) for problem, columns in unknown.items()]
+        parts += [([c] if c is not None else [], p) for c, p in problems]
+        if len(parts) == 1 and len(parts[0][0]) == 1 and not absent:
+            raise rows.error(parts[0][1], column=parts[0][0][0], header=True)
+        text = [_columns_part(c, p) if c else p for c, p in parts]
+        raise rows.error("; ".join(text + ([absent_part] if absent_part else [])), header=True)
+    notice = [_columns_part(c, f"dropped ({p})") for p, c in unknown.items()]
+    if absent_part:
+        notice.append(absent_part + ", ignored")
+    if not notice:
+        return plan, None
+    return plan, str(rows.error("notice: " + "; ".join(notice), header=True))
+
+
+def print_notice(text: str) -> None:
+    """Write a reader's notice to stderr, as one line."""
+    print(one_line_text(text), file=sys.stderr, flush=True)
+
+
+def canonical_columns(names: list[str], rows: RowLocator,
+                       aliases: Mapping[str, str]) -> ColumnPlan:
+    """Map source column names to (source, canonical, unit), refusing unknown columns too."""
+    return header_plan(names, rows, aliases, strict=True)[0]
 
 
 

@@ -2,7 +2,7 @@
 
 Column names carry their unit as a suffix (``roll_rad``, ``wheel_left_rad_s``).
 :data:`UNIT_SUFFIXES` lists every accepted suffix: the SI ones and the non-SI
-variants (``_deg``, ``_deg_s``, ``_mm``, ``_ms``, ...) that are converted to SI
+variants (``_deg``, ``_deg_s``, ``_rpm``, ``_mm``, ``_ms``, ...) that are converted to SI
 once, on read. :class:`PhysicalLimits` holds the bounds beyond which a
 well-formed log cannot record a motion of the robot, each with its reason
 (docs/bad_input.md).
@@ -104,6 +104,7 @@ def _table(*entries: UnitSuffix) -> dict[str, UnitSuffix]:
 
 
 _DEG = math.pi / 180.0
+_RPM = 2.0 * math.pi / 60.0  # one revolution per minute [rad/s]
 
 #: Every accepted unit suffix (SI ones and the convertible variants), by suffix.
 UNIT_SUFFIXES: dict[str, UnitSuffix] = _table(
@@ -119,10 +120,13 @@ UNIT_SUFFIXES: dict[str, UnitSuffix] = _table(
     UnitSuffix("_kg", "_kg", "mass"),
     UnitSuffix("_kgm2", "_kgm2", "moment of inertia"),
     UnitSuffix("_1", "_1", "dimensionless"),
+    UnitSuffix("_V", "_V", "voltage"),
+    UnitSuffix("_A", "_A", "current"),
     UnitSuffix("_ms", "_s", "time", divisor=1000.0),
     UnitSuffix("_deg", "_rad", "angle", multiplier=_DEG),
     UnitSuffix("_deg_s", "_rad_s", "angular rate", multiplier=_DEG),
     UnitSuffix("_deg_s2", "_rad_s2", "angular acceleration", multiplier=_DEG),
+    UnitSuffix("_rpm", "_rad_s", "angular rate", multiplier=_RPM),
     UnitSuffix("_mm", "_m", "length", divisor=1000.0),
     UnitSuffix("_mm_s", "_m_s", "speed", divisor=1000.0),
     UnitSuffix("_mm_s2", "_m_s2", "acceleration", divisor=1000.0),

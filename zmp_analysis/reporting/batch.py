@@ -37,6 +37,7 @@ from pathlib import Path
 
 from zmp_analysis.io.files import clean_stale, raise_if_interrupted, write_atomic
 from zmp_analysis.errors import ZmpError
+from zmp_analysis.io.rules import load_aliases
 from zmp_analysis.analysis.events import FLAG_KINDS
 from zmp_analysis.analysis.pipeline import AnalysisOptions
 from zmp_analysis.reporting.html import mm, num, render
@@ -227,6 +228,8 @@ def run_batch(
     robot_path=None,
     mp_context=None,
     scheduler_timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S,
+    aliases=None,
+    strict: bool = False,
 ) -> BatchResult:
     """Analyse many logs and write their reports, an ``index.html`` and a ``summary.csv``.
 
@@ -263,6 +266,11 @@ def run_batch(
         start and whenever the cluster has lost all its workers, before
         failing with a :class:`ZmpError`. Connecting to the scheduler itself
         is given at most :data:`SCHEDULER_CONNECT_TIMEOUT_S`.
+    aliases : mapping or path-like, optional
+        Column aliases for every log (``read_log``'s; a TOML file is read once,
+        here, and its map sent to the workers).
+    strict : bool
+        Refuse logs with unknown columns or aliases naming no column.
 
     Returns
     -------
@@ -285,7 +293,8 @@ def run_batch(
         written.
     """
     # Long by its docstring (the batch's whole contract); the steps are _plan and _collect.
-    out, files, names, options, tasks = _plan(paths, out_dir, options, jobs, scheduler, robot_path)
+    out, files, names, options, tasks = _plan(paths, out_dir, options, jobs, scheduler, robot_path,
+                                              (aliases, strict))
     # A cluster is checked before anything is created: a batch that cannot
     # start leaves no empty output directory behind.
     client, own_client = dask_client(scheduler, scheduler_timeout_s) if scheduler is not None else (None, False)
@@ -320,8 +329,8 @@ def run_batch(
     return result
 
 
-def _plan(paths, out_dir, options, jobs, scheduler, robot_path):
-    """Check the arguments and the robot; the output directory, the log files,
+def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, False)):
+    """Check the arguments, the robot and the aliases; the output directory, the log files,
     their report names, the options and one task (``process_log``'s arguments) per log."""
     if int(jobs) != jobs or jobs < 1:
         raise ValueError(f"batch: jobs must be a positive integer, got {jobs!r}")
@@ -337,10 +346,12 @@ def _plan(paths, out_dir, options, jobs, scheduler, robot_path):
     # A bad robot description fails the batch once, up front, before any
     # output exists (and the serial path reuses this load for every log).
     batch_robot(robot_path)
+    aliases = None if reading[0] is None else load_aliases(reading[0], "batch")
     out_abs = str(out.resolve())
     robot_arg = None if robot_path is None else str(Path(robot_path).resolve())
     # Absolute paths: workers of a cluster need not share the caller's cwd.
-    tasks = [(str(p.resolve()), out_abs, options, robot_arg, n) for p, n in zip(files, names)]
+    tasks = [(str(p.resolve()), out_abs, options, robot_arg, n, aliases, bool(reading[1]))
+             for p, n in zip(files, names)]
     return out, files, names, options, tasks
 
 

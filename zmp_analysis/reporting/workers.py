@@ -161,7 +161,8 @@ def batch_robot(robot_path):
     return _robot_cached(_robot_key(robot_path))
 
 
-def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_path=None, name: str | None = None) -> LogOutcome:
+def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_path=None, name: str | None = None,
+                aliases=None, strict: bool = False) -> LogOutcome:
     """Analyse one log and write its report; errors become a failed outcome.
 
     Parameters
@@ -177,6 +178,10 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
         process that does the work, once per process (:func:`batch_robot`).
     name : str, optional
         Report directory name (default the log's stem).
+    aliases : mapping or path-like, optional
+        Column aliases for reading the log (:func:`~zmp_analysis.io.logfile.read_log`).
+    strict : bool
+        Refuse unknown columns and aliases naming no column (``read_log(..., strict=True)``).
 
     Returns
     -------
@@ -190,7 +195,7 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
     name = name or report_stem(path.stem)
     try:
         robot = batch_robot(robot_path)
-        analysis = analyze(path, robot=robot, options=options or AnalysisOptions())
+        analysis = analyze(path, robot=robot, options=options or AnalysisOptions(), aliases=aliases, strict=strict)
         # Events after the report: a streamed log's timeseries is then computed once, while
         # timeseries.csv is written, and the summary is the one in summary.json.
         report = write_report(analysis, None, out_dir, name=name)
