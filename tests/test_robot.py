@@ -743,3 +743,205 @@ def test_model_json_of_the_bundled_robot_is_strict_json(capsys):
     back = json.loads(out, parse_constant=no_constants)
     # the same numbers as the API (the JSON round-trips doubles exactly)
     assert back == json.loads(json.dumps(load_robot(PR1_TOML).summary()))
+
+
+# ---------------------------------------------------------------------------
+# point-mass parts and payloads (references: the composite's hand formulas)
+# ---------------------------------------------------------------------------
+PAYLOAD_KG = 5.0
+PAYLOAD_COM_M = (-0.15, 0.0, 0.95)
+# sums of a few products of O(1) numbers: double rounding, far below 1e-9
+PAYLOAD_TOL = 1e-9
+
+
+def test_with_payload_composite_by_hand(pr1):
+    loaded = pr1.with_payload(PAYLOAD_KG, PAYLOAD_COM_M)
+    m0, c0 = pr1.total_mass_kg, pr1.composite().com_m
+    m = m0 + PAYLOAD_KG
+    assert loaded.total_mass_kg == pytest.approx(46.5, abs=PAYLOAD_TOL)
+    for k in range(3):  # the weighted mean of the two centres of mass
+        assert loaded.composite().com_m[k] == pytest.approx((m0 * c0[k] + PAYLOAD_KG * PAYLOAD_COM_M[k]) / m,
+                                                            abs=PAYLOAD_TOL)
+    assert loaded.com_height_m == pytest.approx((41.5 * pr1.com_height_m + 5.0 * 0.95) / 46.5, abs=PAYLOAD_TOL)
+    # J is about the roll axis, the line along x at y = 0, z = roll_axis_height_m (0 for PR1):
+    # a point mass adds m (y² + (z − z_axis)²), here 5 (0² + 0.95²)
+    assert pr1.roll_axis_height_m == 0.0
+    assert loaded.roll_inertia_kgm2 - pr1.roll_inertia_kgm2 == pytest.approx(5.0 * (0.95**2 + 0.0**2),
+                                                                             abs=PAYLOAD_TOL)
+    # on the upper body only; the original robot is unchanged
+    assert loaded.body_mass("upper").mass_kg == pytest.approx(pr1.body_mass("upper").mass_kg + 5.0, abs=PAYLOAD_TOL)
+    for body in BODIES[1:]:
+        assert loaded.body_mass(body).mass_kg == pr1.body_mass(body).mass_kg
+    assert pr1.total_mass_kg == pytest.approx(PAPER_M_KG, rel=1e-9) and len(loaded.parts) == len(pr1.parts) + 1
+    assert pr1.payload() == [] and loaded.payload()[0]["mass_kg"] == 5.0
+    assert loaded.payload()[0]["com_m"] == list(PAYLOAD_COM_M)
+    # a second payload gets a name of its own
+    twice = loaded.with_payload(1.0, (0.0, 0.0, 1.0), body="leg_left")
+    assert [p["name"] for p in twice.payload()] == ["payload", "payload_2"]
+    assert twice.body_mass("leg_left").mass_kg == pytest.approx(pr1.body_mass("leg_left").mass_kg + 1.0, abs=1e-12)
+
+
+def test_with_payload_inertia_adds_to_the_composite(pr1):
+    # A payload with inertia about its own COM adds it unchanged to the composite's
+    # inertia about the same point (Steiner: the offsets are the same as without it).
+    j6 = [0.2, 0.25, 0.3, 0.01, -0.02, 0.03]  # Jxx, Jyy, Jzz, Jyz, Jxz, Jxy
+    tensor = [[0.2, 0.03, -0.02], [0.03, 0.25, 0.01], [-0.02, 0.01, 0.3]]
+    point = pr1.with_payload(PAYLOAD_KG, PAYLOAD_COM_M)
+    six = pr1.with_payload(PAYLOAD_KG, PAYLOAD_COM_M, j6)
+    full = pr1.with_payload(PAYLOAD_KG, PAYLOAD_COM_M, np.array(tensor))
+    diff = six.composite().inertia_com_kgm2 - point.composite().inertia_com_kgm2
+    assert np.allclose(diff, tensor, rtol=0, atol=PAYLOAD_TOL)
+    assert np.array_equal(six.composite().inertia_com_kgm2, full.composite().inertia_com_kgm2)
+    assert six.roll_inertia_kgm2 - point.roll_inertia_kgm2 == pytest.approx(0.2, abs=PAYLOAD_TOL)
+
+
+@pytest.mark.parametrize("kwargs, fragments", [
+    ({"mass_kg": -1.0}, ["with_payload", "'mass_kg' must be > 0, got -1.0"]),
+    ({"com_m": (0.0, 0.95)}, ["'com_m' must be 3 numbers [m]"]),
+    ({"com_m": (0.0, 0.0, 950.0)}, ["'com_m[2]' must be <= 10 m, got 950.0"]),
+    ({"body": "head"}, ["unknown body 'head'"]),
+    ({"inertia_kgm2": [1.0, 0.1, 0.1, 0.0, 0.0, 0.0]}, ["'inertia_kgm2' is not the inertia of a body"]),
+    ({"inertia_kgm2": [[1, 0, 0], [0.5, 1, 0], [0, 0, 1]]}, ["'inertia_kgm2' must be symmetric"]),
+    ({"inertia_kgm2": [1.0, 1.0]}, ["'inertia_kgm2' must be a 3x3 table of numbers or 6 numbers"]),
+])
+def test_with_payload_refuses_bad_values(pr1, kwargs, fragments):
+    args = {"mass_kg": PAYLOAD_KG, "com_m": PAYLOAD_COM_M} | kwargs
+    with pytest.raises(ModelError) as info:
+        pr1.with_payload(**args)
+    for fragment in fragments:
+        assert fragment in str(info.value), str(info.value)
+
+
+def _pr1_copy(tmp_path: Path, extra: str = "") -> Path:
+    """The bundled robot's TOML, meshes and build script in ``tmp_path``, with ``extra`` appended."""
+    for f in PR1_DIR.iterdir():
+        if f.suffix in (".toml", ".stl") or f.name == "build_meshes.py":
+            (tmp_path / f.name).write_bytes(f.read_bytes())
+    toml = tmp_path / "robot.toml"
+    toml.write_text(toml.read_text() + extra)
+    return toml
+
+
+_POINT_PART = """
+[[parts]]
+name = "crate"
+body = "upper"
+mass_kg = 5.0
+com_m = [-0.15, 0.0, 0.95]
+source = "assumed: a 5 kg crate in the baggage space"
+"""
+
+
+def test_point_mass_part_in_toml_equals_with_payload(pr1, tmp_path):
+    from_toml = load_robot(_pr1_copy(tmp_path, _POINT_PART + "inertia_kgm2 = [0.15, 0.2, 0.3, 0.0, 0.0, 0.0]\n"))
+    from_api = pr1.with_payload(PAYLOAD_KG, PAYLOAD_COM_M, [0.15, 0.2, 0.3, 0.0, 0.0, 0.0])
+    a, b = from_toml.composite(), from_api.composite()
+    # the same parts summed in the same order: equal to the last bit
+    assert a.mass_kg == b.mass_kg and np.array_equal(a.com_m, b.com_m)
+    assert np.array_equal(a.inertia_com_kgm2, b.inertia_com_kgm2)
+    assert from_toml.roll_inertia_kgm2 == from_api.roll_inertia_kgm2
+    crate = next(p for p in from_toml.parts if p.name == "crate")
+    assert crate.is_point_mass and crate.mesh is None and from_toml.payload() == []
+    table = from_toml.format_summary()
+    assert "crate" in table and "(point mass)" in table
+    # the build script skips it (nothing to mesh)
+    assert len(build_meshes(tmp_path / "robot.toml", tmp_path / "built")) == len(pr1.parts)
+
+
+@pytest.mark.parametrize("change, fragments", [
+    ("mass_kg = 5.0\n", ["part 'crate'", "'mass_kg' must be <= 10000 kg"], ),
+    ("com_m = [-0.15, 0.0, 0.95]\n", ["part 'crate'", "'com_m' must be 3 numbers [m], got [-0.15, 0.95]"]),
+    ("body = \"upper\"\n", ["part 'crate'", "unknown body 'uper'"]),
+])
+def test_point_mass_part_refused(tmp_path, capsys, change, fragments):
+    bad = {"mass_kg = 5.0\n": "mass_kg = 5e6\n", "com_m = [-0.15, 0.0, 0.95]\n": "com_m = [-0.15, 0.95]\n",
+           "body = \"upper\"\n": "body = \"uper\"\n"}[change]
+    toml = _pr1_copy(tmp_path, _POINT_PART.replace(change, bad))
+    _expect_refused(toml, capsys, "robot.toml", *fragments)
+
+
+@pytest.mark.parametrize("extra, fragments", [
+    ("density_kg_m3 = 500.0\n", ["'density_kg_m3': a part without 'mesh' is a point mass"]),
+    ("inertia_kgm2 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 5.0]]\n",
+     ["'inertia_kgm2' is not the inertia of a body"]),
+    ("inertia_kgm2 = [1.0, 1.0, 1.0, 0.0, nan, 0.0]\n", ["'inertia_kgm2[4]' must be a finite number"]),
+    ("shape = { kind = \"box\", min_m = [0.0, 0.0, 0.0], max_m = [0.1, 0.1, 0.1] }\n",
+     ["'shape': a part without 'mesh' is a point mass"]),
+])
+def test_point_mass_part_extra_key_refused(tmp_path, capsys, extra, fragments):
+    _expect_refused(_pr1_copy(tmp_path, _POINT_PART + extra), capsys, "part 'crate'", *fragments)
+
+
+def test_part_without_mesh_or_com_and_meshed_part_with_com_refused(tmp_path, capsys):
+    no_com = _POINT_PART.replace("com_m = [-0.15, 0.0, 0.95]\n", "")
+    _expect_refused(_pr1_copy(tmp_path, no_com), capsys, "part 'crate'",
+                    "missing key 'mesh' (or give 'mass_kg' and 'com_m' for a part without a mesh)")
+    meshed = _POINT_PART.replace("body =", "mesh = \"battery.stl\"\nbody =")
+    _expect_refused(_pr1_copy(tmp_path, meshed), capsys, "part 'crate'",
+                    "'com_m' is for a point-mass part (one without 'mesh')")
+
+
+def test_missing_mesh_names_the_build_command(tmp_path, monkeypatch):
+    toml = _pr1_copy(tmp_path)
+    (tmp_path / "battery.stl").unlink()
+    monkeypatch.chdir(tmp_path)
+    message = _expect_model_error(toml, "battery.stl", "part 'battery'", "mesh file not found")
+    assert "`python build_meshes.py`" in message and "'mass_kg' and 'com_m' instead of 'mesh'" in message
+    # without a build script beside the description: export it, or a point mass
+    (tmp_path / "build_meshes.py").unlink()
+    message = _expect_model_error(toml, "mesh file not found")
+    assert "build it (export the part as STL)" in message and "'com_m'" in message
+
+
+def test_payload_robot_analyses_a_log_newton_euler(pr1):
+    # The loaded robot's ZMP equals the unloaded robot's plus the payload's d'Alembert
+    # force, by hand: a point on the upper body at (x0, 0, z0) rolled by θ sits at
+    # r = (x0, −z0 sin θ, z0 cos θ) in the robot frame, which turns at ψ' and whose
+    # origin accelerates by (v', ψ' v, 0); its lateral acceleration is
+    # a_y = ψ' v + ψ'' x0 − ψ'² r_y + r_y'', vertical a_z = r_z''. With f = m (a + g e_z)
+    # the floor's moment about x grows by r_y f_z − r_z f_y, so
+    # y_zmp = (y0 F_z0 + r_y f_z − r_z f_y) / (F_z0 + f_z).
+    from zmp_analysis.analysis.pipeline import AnalysisOptions, analyze
+
+    log = REPO / "logs" / "turning_default.csv"
+    loaded = pr1.with_payload(PAYLOAD_KG, PAYLOAD_COM_M)
+    options = AnalysisOptions(solver="newton-euler")
+    a = analyze(log, robot=pr1, options=options).timeseries
+    b = analyze(log, robot=loaded, options=options).timeseries
+    m, (x0, _, z0), g = PAYLOAD_KG, PAYLOAD_COM_M, 9.81
+    t, th = a["time_s"].to_numpy(), a["roll_rad"].to_numpy()
+    thd, thdd = a["roll_rate_rad_s"].to_numpy(), a["roll_acc_rad_s2"].to_numpy()
+    v, psid = a["v_m_s"].to_numpy(), a["yaw_rate_rad_s"].to_numpy()
+    ry, rz = -z0 * np.sin(th), z0 * np.cos(th)
+    a_y = psid * v + np.gradient(psid, t) * x0 - psid**2 * ry - z0 * (np.cos(th) * thdd - np.sin(th) * thd**2)
+    a_z = -z0 * (np.sin(th) * thdd + np.cos(th) * thd**2)
+    f_y, f_z = m * a_y, m * (a_z + g)
+    fz0 = (a["fz_left_N"] + a["fz_right_N"] + a["fz_rear_N"]).to_numpy()
+    expected = (a["zmp_y_m"].to_numpy() * fz0 + ry * f_z - rz * f_y) / (fz0 + f_z)
+    # ψ'' by finite differences (np.gradient, second order at the 1 ms step) of a
+    # filtered signal: measured 9e-9 m off; 1e-7 m is 1/1000 of the payload's
+    # smallest effect in the steady turn (0.17 mm)
+    assert np.max(np.abs(b["zmp_y_m"].to_numpy() - expected)) < 1e-7
+    total_fz = (b["fz_left_N"] + b["fz_right_N"] + b["fz_rear_N"]).to_numpy()
+    assert np.allclose(total_fz, fz0 + f_z, rtol=0, atol=1e-9)  # N, rounding of ~450 N sums
+    # Direction: the heavier robot with the higher COM swings its ZMP further for the
+    # same roll motion; the turn's largest |zmp_y| grows (17.9 -> 19.8 mm measured), and
+    # in the steady turn the residual lean moment τ_id grows with M h (0.20 -> 0.30 N m)
+    assert np.abs(b["zmp_y_m"]).max() > np.abs(a["zmp_y_m"]).max() + 1e-3
+    steady = (t > 5.5) & (t < 8.0)
+    assert abs(b["tau_id_Nm"][steady].mean()) > abs(a["tau_id_Nm"][steady].mean())
+
+
+def test_payload_options_of_the_model_command(capsys):
+    from zmp_analysis.cli.app import main
+
+    code = main(["model", "--payload-kg", "5", "--payload-com-m", "-0.15", "0", "0.95", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0 and err == ""
+    back = json.loads(out)
+    assert back["total_mass_kg"] == pytest.approx(46.5, abs=PAYLOAD_TOL)
+    assert back["payload"][0]["com_m"] == [-0.15, 0.0, 0.95]
+    assert main(["model", "--payload-kg", "5"]) == 2
+    assert "--payload-kg needs --payload-com-m" in capsys.readouterr().err
+    assert main(["model", "--payload-com-m", "0", "0", "1"]) == 2
+    assert main(["model", "--payload-kg", "-5", "--payload-com-m", "0", "0", "1"]) == 2

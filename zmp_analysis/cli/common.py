@@ -26,6 +26,8 @@ __all__ = [
     "positive_int",
     "cutoff",
     "add_robot_option",
+    "payload_option",
+    "load_cli_robot",
     "add_compensator_options",
     "add_analysis_options",
     "analysis_options",
@@ -107,9 +109,47 @@ def cutoff(text: str):
     return "auto" if text.strip().lower() == "auto" else positive_float(text)
 
 
-def add_robot_option(p: argparse.ArgumentParser) -> None:
-    """``--robot TOML``."""
+def add_robot_option(p: argparse.ArgumentParser, payload: bool = True) -> None:
+    """``--robot TOML`` and (``payload``) a payload added to it: ``--payload-kg``,
+    ``--payload-com-m``, ``--payload-inertia-kgm2`` (read by :func:`load_cli_robot`)."""
     p.add_argument("--robot", default=None, help="robot description TOML (default: the bundled PR1)")
+    if not payload:
+        return
+    p.add_argument(
+        "--payload-kg", type=positive_float, default=None, metavar="M",
+        help="add a point mass of M kg to the upper body (needs --payload-com-m; default: none)",
+    )
+    p.add_argument(
+        "--payload-com-m", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+        help="the payload's centre of mass, robot frame at nominal stance [m]",
+    )
+    p.add_argument(
+        "--payload-inertia-kgm2", type=float, nargs=6, default=None,
+        metavar=("JXX", "JYY", "JZZ", "JYZ", "JXZ", "JXY"),
+        help="the payload's inertia about its centre of mass [kg m^2] (default: 0, a point mass)",
+    )
+
+
+def payload_option(args) -> dict | None:
+    """The keyword arguments of :meth:`~zmp_analysis.model.Robot.with_payload` the payload
+    options give, or None without ``--payload-kg``."""
+    if args.payload_kg is None:
+        if args.payload_com_m is not None or args.payload_inertia_kgm2 is not None:
+            raise UsageError("zmp-analyze: --payload-com-m and --payload-inertia-kgm2 need --payload-kg")
+        return None
+    if args.payload_com_m is None:
+        raise UsageError("zmp-analyze: --payload-kg needs --payload-com-m X Y Z (its centre of mass [m])")
+    return {"mass_kg": args.payload_kg, "com_m": list(args.payload_com_m),
+            "inertia_kgm2": None if args.payload_inertia_kgm2 is None else list(args.payload_inertia_kgm2)}
+
+
+def load_cli_robot(args):
+    """The robot of ``--robot`` with the payload of the payload options added (a ModelError if bad)."""
+    from zmp_analysis.model import load_robot
+
+    payload = payload_option(args)
+    robot = load_robot(args.robot)
+    return robot if payload is None else robot.with_payload(**payload)
 
 
 def add_compensator_options(p: argparse.ArgumentParser) -> None:

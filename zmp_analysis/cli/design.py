@@ -12,6 +12,7 @@ from zmp_analysis.cli.common import (
     Parser,
     add_compensator_options,
     add_robot_option,
+    load_cli_robot,
 )
 
 __all__ = ["build_parser", "design_output", "run"]
@@ -58,10 +59,9 @@ def run(argv) -> int:
     from zmp_analysis.controller.design import design_report
     from zmp_analysis.controller.parameters import PlantParameters, resolve_controller
     from zmp_analysis.controller.plots import plot_design
-    from zmp_analysis.model import load_robot
 
     params = resolve_controller(args.preset or "default", args.kc, args.w1_hz, args.w2_hz)
-    plant = PlantParameters.from_robot(load_robot(args.robot))
+    plant = PlantParameters.from_robot(load_cli_robot(args))
     report = design_report(params, plant)
     figures = plot_design(report, args.out) if args.out is not None else []
     print(design_output(report, figures, args.json))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from zmp_analysis.cli.common import EXIT_OK, Parser, add_robot_option
+from zmp_analysis.cli.common import EXIT_OK, Parser, add_robot_option, load_cli_robot
 
 __all__ = ["build_parser", "run"]
 
@@ -22,9 +22,8 @@ def run(argv) -> int:
     args = build_parser().parse_args(argv)
 
     from zmp_analysis.errors import ModelError
-    from zmp_analysis.model import load_robot
 
-    robot = load_robot(args.robot)
+    robot = load_cli_robot(args)
     if args.json:
         try:
             # allow_nan=False: a bare NaN or Infinity is not JSON; load_robot refuses

@@ -14,6 +14,7 @@ from zmp_analysis.cli.common import (
     add_compensator_options,
     add_robot_option,
     checked_number,
+    load_cli_robot,
     nonnegative_float,
     positive_float,
 )
@@ -239,9 +240,8 @@ def run(argv) -> int:
 
     from zmp_analysis.controller.simulation import simulate
     from zmp_analysis.io.logfile import write_log
-    from zmp_analysis.model import load_robot
 
-    robot = load_robot(args.robot)
+    robot = load_cli_robot(args)
     log = simulate(args.scenario, simulation_options(args), robot)
     path = write_log(log, out)
     print(

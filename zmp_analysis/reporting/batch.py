@@ -230,6 +230,7 @@ def run_batch(
     scheduler_timeout_s: float = DEFAULT_SCHEDULER_TIMEOUT_S,
     aliases=None,
     strict: bool = False,
+    payload=None,
 ) -> BatchResult:
     """Analyse many logs and write their reports, an ``index.html`` and a ``summary.csv``.
 
@@ -271,6 +272,9 @@ def run_batch(
         here, and its map sent to the workers).
     strict : bool
         Refuse logs with unknown columns or aliases naming no column.
+    payload : mapping, optional
+        Keyword arguments of :meth:`~zmp_analysis.model.Robot.with_payload` (a
+        point mass added to the robot of every log), or None.
 
     Returns
     -------
@@ -294,7 +298,7 @@ def run_batch(
     """
     # Long by its docstring (the batch's whole contract); the steps are _plan and _collect.
     out, files, names, options, tasks = _plan(paths, out_dir, options, jobs, scheduler, robot_path,
-                                              (aliases, strict))
+                                              (aliases, strict), payload)
     # A cluster is checked before anything is created: a batch that cannot
     # start leaves no empty output directory behind.
     client, own_client = dask_client(scheduler, scheduler_timeout_s) if scheduler is not None else (None, False)
@@ -329,7 +333,7 @@ def run_batch(
     return result
 
 
-def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, False)):
+def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, False), payload=None):
     """Check the arguments, the robot and the aliases; the output directory, the log files,
     their report names, the options and one task (``process_log``'s arguments) per log."""
     if int(jobs) != jobs or jobs < 1:
@@ -345,12 +349,13 @@ def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, F
         options = replace(options, replay_jobs=1)
     # A bad robot description fails the batch once, up front, before any
     # output exists (and the serial path reuses this load for every log).
-    batch_robot(robot_path)
+    batch_robot(robot_path, payload)
+    payload = None if payload is None else dict(payload)
     aliases = None if reading[0] is None else load_aliases(reading[0], "batch")
     out_abs = str(out.resolve())
     robot_arg = None if robot_path is None else str(Path(robot_path).resolve())
     # Absolute paths: workers of a cluster need not share the caller's cwd.
-    tasks = [(str(p.resolve()), out_abs, options, robot_arg, n, aliases, bool(reading[1]))
+    tasks = [(str(p.resolve()), out_abs, options, robot_arg, n, aliases, bool(reading[1]), payload)
              for p, n in zip(files, names)]
     return out, files, names, options, tasks
 

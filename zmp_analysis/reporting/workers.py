@@ -155,14 +155,17 @@ def _robot_cached(key: tuple):
     return load_robot(key[0])
 
 
-def batch_robot(robot_path):
+def batch_robot(robot_path, payload=None):
     """The robot of a batch, loaded once per process: meshes and mass properties
-    are the same for every log, and loading them is most of a short log's cost."""
-    return _robot_cached(_robot_key(robot_path))
+    are the same for every log, and loading them is most of a short log's cost.
+    ``payload``: keyword arguments of :meth:`~zmp_analysis.model.Robot.with_payload`
+    (a point mass added to the loaded robot), or None."""
+    robot = _robot_cached(_robot_key(robot_path))
+    return robot if payload is None else robot.with_payload(**payload)
 
 
 def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_path=None, name: str | None = None,
-                aliases=None, strict: bool = False) -> LogOutcome:
+                aliases=None, strict: bool = False, payload=None) -> LogOutcome:
     """Analyse one log and write its report; errors become a failed outcome.
 
     Parameters
@@ -182,6 +185,9 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
         Column aliases for reading the log (:func:`~zmp_analysis.io.logfile.read_log`).
     strict : bool
         Refuse unknown columns and aliases naming no column (``read_log(..., strict=True)``).
+    payload : mapping, optional
+        Keyword arguments of :meth:`~zmp_analysis.model.Robot.with_payload`: a
+        point mass added to the robot.
 
     Returns
     -------
@@ -194,7 +200,7 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
     path = Path(path)
     name = name or report_stem(path.stem)
     try:
-        robot = batch_robot(robot_path)
+        robot = batch_robot(robot_path, payload)
         analysis = analyze(path, robot=robot, options=options or AnalysisOptions(), aliases=aliases, strict=strict)
         # Events after the report: a streamed log's timeseries is then computed once, while
         # timeseries.csv is written, and the summary is the one in summary.json.
