@@ -136,3 +136,18 @@ def test_unknown_columns_are_dropped_with_one_notice_or_refused_when_strict(file
     code = main([str(path), *CLI_ARGS, "--strict", "--out", str(files["out"])])
     lines = capsys.readouterr().err.splitlines()
     assert code == 2 and len(lines) == 1 and "unknown unit suffix" in lines[0]
+
+
+def test_batch_reads_every_log_through_the_alias_file(files, capsys, no_figures):
+    # Fails if `batch --aliases` does not reach the logs' reader (the log then has
+    # no time_s and fails) or if --strict does not: the absent alias is refused.
+    out = files["out"]
+    args = ["batch", str(files["own"]), *CLI_ARGS, "--out", str(out)]
+    assert main(args) == 1  # without aliases: no required column in the file
+    assert "missing required column(s) time_s" in capsys.readouterr().out
+    assert main([*args, "--aliases", str(files["aliases"])]) == 0
+    zmp = pd.read_csv(out / "own" / "timeseries.csv")["zmp_y_m"]
+    assert zmp.abs().max() > 0.01
+    files["aliases"].write_text(ALIASES + 'gyro_deg_s = "roll_rate_deg_s"\n')
+    assert main([*args, "--aliases", str(files["aliases"]), "--strict"]) == 1
+    assert "alias 'gyro_deg_s' matches no column" in capsys.readouterr().out
