@@ -38,9 +38,9 @@ from pathlib import Path
 from zmp_analysis.io.files import clean_stale, raise_if_interrupted, write_atomic
 from zmp_analysis.errors import ZmpError
 from zmp_analysis.io.rules import load_aliases
-from zmp_analysis.analysis.events import FLAG_KINDS
+from zmp_analysis.analysis.verdict import SEVERITY, VERDICTS
 from zmp_analysis.analysis.pipeline import AnalysisOptions
-from zmp_analysis.reporting.html import mm, num, render
+from zmp_analysis.reporting.html import VERDICT_CLASSES, mm, num, render
 from zmp_analysis.reporting.workers import (
     SCHEDULER_CONNECT_TIMEOUT_S,
     SUMMARY_COLUMNS,
@@ -408,10 +408,18 @@ def _summary_csv(outcomes: list[LogOutcome]) -> str:
     return buf.getvalue()
 
 
+def _index_order(o: LogOutcome) -> tuple:
+    """Failed logs first, then by verdict (unsafe first), then by name."""
+    verdict = (o.summary or {}).get("verdict")
+    rank = VERDICTS.index(verdict) if verdict in VERDICTS else len(VERDICTS)
+    return (o.ok, rank, o.name)
+
+
 def _index_html(result: BatchResult, options: AnalysisOptions) -> str:
-    """The batch's ``index.html``: one row per log with its flags and key numbers."""
+    """The batch's ``index.html``: one row per log (failed first, then unsafe, marginal, safe)
+    with its verdict, its flags (most serious first) and key numbers."""
     rows = []
-    for o in result.outcomes:
+    for o in sorted(result.outcomes, key=_index_order):
         if not o.ok:
             rows.append({"ok": False, "name": o.name, "error": o.error, "path": o.path})
             continue
@@ -419,7 +427,10 @@ def _index_html(result: BatchResult, options: AnalysisOptions) -> str:
         flags = r["flags"] or 0
         rows.append({
             "ok": True, "name": o.name, "report": o.report, "path": o.path, "flagged": bool(flags),
-            "flags": "none" if not flags else ", ".join(f"{r['flags_' + k]} {k}" for k in FLAG_KINDS if r["flags_" + k]),
+            "verdict": r["verdict"] or "–", "verdict_class": VERDICT_CLASSES.get(r["verdict"], ""),
+            "closest": (f"{num(r['closest_margin_m'], 1e3, '{:.1f}')} mm at {num(r['closest_time_s'], 1, '{:.2f}')} s"
+                        if r["closest_margin_m"] is not None else "–"),
+            "flags": "none" if not flags else ", ".join(f"{r['flags_' + k]} {k}" for k in SEVERITY if r["flags_" + k]),
             "zmp_range": f"{mm(r['zmp_y_min_m'])} … {mm(r['zmp_y_max_m'])}",
             "steady": num(r["steady_zmp_y_max_abs_m"], 1e3, "{:.1f}"),
             "overshoot": num(r["max_overshoot_m"], 1e3, "{:.1f}"),

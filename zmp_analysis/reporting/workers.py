@@ -61,6 +61,9 @@ SUMMARY_COLUMNS = (
     "transients",
     "flags",
     *(f"flags_{kind}" for kind in FLAG_KINDS),
+    "verdict",
+    "closest_margin_m",
+    "closest_time_s",
 )
 
 
@@ -121,6 +124,9 @@ class LogOutcome:
                 transients=len(s["transients"]),
                 flags=len(s["flags"]),
                 **{f"flags_{kind}": counts.get(kind, 0) for kind in FLAG_KINDS},
+                verdict=s.get("verdict"),
+                closest_margin_m=(s.get("closest_to_tipping") or {}).get("margin_m"),
+                closest_time_s=(s.get("closest_to_tipping") or {}).get("time_s"),
             )
         return row
 
