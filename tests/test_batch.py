@@ -322,7 +322,7 @@ def test_batch_index_escapes_log_text():
     page = _index_html(BatchResult(out_dir=Path("."), outcomes=[bad]), AnalysisOptions())
     assert "<script>" not in page and "http://" not in page and "<b>" not in page
     shown = html.unescape(page)
-    assert f"<td>{bad.name}</td><td>failed</td><td colspan=\"5\">{hostile}</td><td>{bad.path}</td>" in shown
+    assert f"<td>{bad.name}</td><td>failed</td><td colspan=\"7\">{hostile}</td><td>{bad.path}</td>" in shown
 
 
 def test_batch_pages_share_one_stylesheet(serial):
