@@ -1,6 +1,5 @@
 """The example notebook executes from a clean kernel (so it cannot rot)."""
 
-import os
 from pathlib import Path
 
 import pytest
@@ -19,19 +18,29 @@ def test_notebook_is_stored_without_outputs():
             assert cell.outputs == [] and cell.execution_count is None
 
 
-def test_notebook_executes(monkeypatch):
-    # The kernel is a subprocess started in notebooks/: let it import this
-    # source tree even when the package is not installed.
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+def execute_notebook(cwd: Path):
+    """Run the notebook in a fresh kernel started in ``cwd``; return it with its outputs.
+
+    The kernel is the ``python3`` kernel of the running interpreter, so it sees the
+    installed package; starting it outside ``notebooks/`` checks that the notebook
+    needs no path relative to the checkout (it reads its log through the datasets API).
+    """
     nb = nbformat.read(NOTEBOOK, as_version=4)
-    client = nbclient.NotebookClient(
-        nb,
-        timeout=120,
-        kernel_name="python3",
-        resources={"metadata": {"path": str(NOTEBOOK.parent)}},
-    )
+    client = nbclient.NotebookClient(nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(cwd)}})
     client.execute()  # raises CellExecutionError with the failing cell's traceback
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
-    assert errors == []
-    images = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if "image/png" in o.get("data", {})]
-    assert len(images) >= 3  # normal forces, ZMP, flagged transients
+    return nb
+
+
+def check_outputs(nb) -> None:
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert [o for o in outputs if o.output_type == "error"] == []
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    assert len(images) >= 4  # normal forces, ZMP, flagged transients, margin
+    # The last cell lists the files of the report it wrote into a temporary folder.
+    last = "".join(o.get("data", {}).get("text/plain", "") for o in nb.cells[-1].outputs)
+    for name in ("report.html", "summary.json", "timeseries.csv", "margin.png"):
+        assert name in last, last
+
+
+def test_notebook_executes(tmp_path):
+    check_outputs(execute_notebook(tmp_path))
