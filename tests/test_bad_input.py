@@ -62,10 +62,10 @@ def _snapshot(directory: Path) -> dict[str, bytes]:
 
 # --- inputs built at run time -------------------------------------------------------
 
-def _fixture(name):
+def _fixture(name, *extra):
     def make(tmp_path):
         path = BAD / name
-        return [path, "--solver", "newton-euler"], path
+        return [path, "--solver", "newton-euler", *extra], path
     make.fixture = name
     return make
 
@@ -164,7 +164,8 @@ CASES = [
      ["lines 4-8", "too few samples to analyse: 5 data rows, at least 10 needed"]),
     ("one_sample", _fixture("one_sample.csv"),
      ["line 4 (data row 1)", "too few samples to analyse: 1 data row, at least 10 needed"]),
-    ("unknown_unit_suffix", _fixture("unknown_unit_suffix.csv"),
+    # Without --strict such a column is dropped with a notice (tests/test_aliases.py).
+    ("unknown_unit_suffix", _fixture("unknown_unit_suffix.csv", "--strict"),
      ["line 3 (header)", "column 'pitch_degrees'", "unknown unit suffix", "_deg_s"]),
     ("empty_file", _fixture("empty_file.csv"), ["empty file"]),
     ("binary_file", _fixture("binary_file.csv"),

@@ -121,6 +121,14 @@ LIGHT_COLUMNS = (
     "actuator_force_left_N",
     "actuator_force_right_N",
     "actuator_common_m",
+    # the closest-to-tipping instant's support edge and phase (analysis.verdict)
+    "contact_left_x_m",
+    "contact_left_y_m",
+    "contact_right_x_m",
+    "contact_right_y_m",
+    "contact_rear_x_m",
+    "contact_rear_y_m",
+    "v_m_s",
 )
 
 #: The log columns the filter check reads (cutoff.assess), kept for every
