@@ -132,14 +132,19 @@ def draw_forces(ts, events: Events) -> Figure:
             td, fd = decimate(t, ts[col].to_numpy(dtype=float))
             ax.plot(td, fd, color=_COLORS[wheel], lw=1.0, label=f"{wheel}")
     ax.axhline(0.0, color="k", lw=0.8)
-    for k, flag in enumerate(f for f in events.flags if f.kind == "lift_off"):
-        ax.axvspan(flag.start_s, max(flag.end_s, flag.start_s + 1e-3), color=FLAG_COLORS["lift_off"], alpha=0.25,
-                   lw=0, label="lift-off" if k == 0 else None)
+    _shade_lift_off(ax, events)
     ax.set_ylabel("normal force [N]")
     ax.set_xlabel("time [s]")
     _legend_below(fig, ax)
     ax.set_title("Floor normal force per wheel")
     return fig
+
+
+def _shade_lift_off(ax, events: Events) -> None:
+    """Shade each lift-off episode (one legend entry for all)."""
+    for k, flag in enumerate(f for f in events.flags if f.kind == "lift_off"):
+        ax.axvspan(flag.start_s, max(flag.end_s, flag.start_s + 1e-3), color=FLAG_COLORS["lift_off"], alpha=0.25,
+                   lw=0, label="lift-off" if k == 0 else None)
 
 
 def fig_margin(ts, events: Events) -> bytes:
@@ -159,9 +164,7 @@ def draw_margin(ts, events: Events) -> Figure:
         ax.axhline(threshold * 1e3, color=FLAG_COLORS["margin"], ls="--", lw=1.0,
                    label=f"margin flag threshold {threshold * 1e3:g} mm")
     ax.axhline(0.0, color=FLAG_COLORS["lift_off"], lw=0.8, label="support edge (0)")
-    for k, flag in enumerate(f for f in events.flags if f.kind == "lift_off"):
-        ax.axvspan(flag.start_s, max(flag.end_s, flag.start_s + 1e-3), color=FLAG_COLORS["lift_off"], alpha=0.25,
-                   lw=0, label="lift-off" if k == 0 else None)
+    _shade_lift_off(ax, events)
     closest = events.closest_to_tipping
     if closest is not None:
         ax.plot([closest.time_s], [closest.margin_m * 1e3], "o", color=_CLOSEST_COLOR, ms=8, ls="none",
