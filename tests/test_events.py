@@ -36,9 +36,9 @@ def _turn_timeseries():
     return pd.DataFrame(
         {
             "time_s": t,
-            "lateral_accel_m_s2": demand,
+            "turn_demand_m_s2": demand,
             "zmp_y_m": zy,
-            "roll_rad": roll,
+            "roll_model_rad": roll,
             "margin_m": np.full(t.size, 0.12),
             "lift_off": np.zeros(t.size, dtype=bool),
             "fz_left_N": np.full(t.size, 160.0),
@@ -115,7 +115,7 @@ def test_synthetic_turn_windows_and_transients():
     assert w0.start_s == 0.0 and w2.end_s == 12.0
     assert w1.demand_start_s == pytest.approx(tin.demand_end_s, abs=DT)
     assert w1.end_s == pytest.approx(tout.start_s - DT, abs=DT / 10)
-    assert w1.lateral_accel_m_s2 == pytest.approx(0.5, abs=1e-12)
+    assert w1.turn_demand_m_s2 == pytest.approx(0.5, abs=1e-12)
 
     # Bands and peaks by hand: before the turn zmp_y ≡ 0 (Gaussian tails at
     # 3.95 s are < 1e-50), during the settled turn ≡ 2 mm, after ≡ 0.
@@ -186,9 +186,9 @@ def test_constant_demand_is_one_steady_window():
     ts = pd.DataFrame(
         {
             "time_s": t,
-            "lateral_accel_m_s2": np.zeros_like(t),
+            "turn_demand_m_s2": np.zeros_like(t),
             "zmp_y_m": 0.004 * np.sin(t),
-            "roll_rad": np.zeros_like(t),
+            "roll_model_rad": np.zeros_like(t),
             "margin_m": np.full(t.size, 0.1),
             "lift_off": np.zeros(t.size, bool),
         }
@@ -208,9 +208,9 @@ def test_steady_band_flag_one_per_episode():
     ts = pd.DataFrame(
         {
             "time_s": t,
-            "lateral_accel_m_s2": np.zeros_like(t),
+            "turn_demand_m_s2": np.zeros_like(t),
             "zmp_y_m": zy,
-            "roll_rad": np.zeros_like(t),
+            "roll_model_rad": np.zeros_like(t),
             "margin_m": np.full(t.size, 0.1),
             "lift_off": np.zeros(t.size, bool),
         }
@@ -236,7 +236,7 @@ def test_short_pause_in_demand_is_part_of_the_transient():
     # Demand ramps to 0.25, pauses 0.3 s (< min_steady_s = 0.5 s), ramps on to 0.5.
     ts = _turn_timeseries()
     t = ts["time_s"].to_numpy()
-    ts["lateral_accel_m_s2"] = np.interp(t, [0, 4, 4.25, 4.55, 4.8, 8, 8.5, 12], [0, 0, .25, .25, .5, .5, 0, 0])
+    ts["turn_demand_m_s2"] = np.interp(t, [0, 4, 4.25, 4.55, 4.8, 8, 8.5, 12], [0, 0, .25, .25, .5, .5, 0, 0])
     ev = find_events(ts)
     assert [tr.kind for tr in ev.transients] == ["turn-in", "turn-out"]
     assert ev.transients[0].demand_end_s == pytest.approx(4.8, abs=DEFAULTS.smooth_s / 2 + 2 * DT)
@@ -247,7 +247,7 @@ def test_demand_blip_within_level_tolerance_is_no_transient():
     # (~2 m/s³) fails the rate test, but the level stays within 0.05 m/s².
     ts = _turn_timeseries()
     t = ts["time_s"].to_numpy()
-    ts["lateral_accel_m_s2"] += np.interp(t, [6.0, 6.01, 6.02], [0.0, 0.02, 0.0])
+    ts["turn_demand_m_s2"] += np.interp(t, [6.0, 6.01, 6.02], [0.0, 0.02, 0.0])
     ev = find_events(ts)
     assert [tr.kind for tr in ev.transients] == ["turn-in", "turn-out"]
     # With a tighter level tolerance the blip is a (small) demand change.
@@ -494,7 +494,7 @@ def test_turning_conventional_steady_offset_is_h_v_omega_over_g():
     analysis = _bundled("turning_conventional.csv")
     ev = find_events(analysis)
     robot = analysis.robot
-    turn = [w for w in ev.steady_windows if abs(w.lateral_accel_m_s2) > 0.1]
+    turn = [w for w in ev.steady_windows if abs(w.turn_demand_m_s2) > 0.1]
     assert len(turn) == 1
     w = turn[0]
     # Reference from the log's own wheel speeds (not the replay): v = r(ωL+ωR)/2,

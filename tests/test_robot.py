@@ -909,7 +909,7 @@ def test_payload_robot_analyses_a_log_newton_euler(pr1):
     a = analyze(log, robot=pr1, options=options).timeseries
     b = analyze(log, robot=loaded, options=options).timeseries
     m, (x0, _, z0), g = PAYLOAD_KG, PAYLOAD_COM_M, 9.81
-    t, th = a["time_s"].to_numpy(), a["roll_rad"].to_numpy()
+    t, th = a["time_s"].to_numpy(), a["roll_model_rad"].to_numpy()
     thd, thdd = a["roll_rate_rad_s"].to_numpy(), a["roll_acc_rad_s2"].to_numpy()
     v, psid = a["v_m_s"].to_numpy(), a["yaw_rate_rad_s"].to_numpy()
     ry, rz = -z0 * np.sin(th), z0 * np.cos(th)

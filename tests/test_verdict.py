@@ -40,7 +40,7 @@ def _timeseries(zmp_x, zmp_y, t=None) -> pd.DataFrame:
     side_right = (0.2 * (zmp_x + 0.6) + 0.6 * zmp_y) / math.hypot(0.6, 0.2)
     margin = np.minimum(np.minimum(-zmp_x, side_left), side_right)
     cols = {"time_s": t, "zmp_x_m": zmp_x, "zmp_y_m": zmp_y, "margin_m": margin, "lift_off": margin < 0,
-            "roll_rad": np.zeros(n), "lateral_accel_m_s2": np.zeros(n),
+            "roll_model_rad": np.zeros(n), "turn_demand_m_s2": np.zeros(n),
             "fz_left_N": np.full(n, 200.0), "fz_right_N": np.full(n, 200.0), "fz_rear_N": np.full(n, 100.0)}
     for name, (x, y) in zip(("left", "right", "rear"), (LEFT, RIGHT, REAR)):
         cols[f"contact_{name}_x_m"], cols[f"contact_{name}_y_m"] = np.full(n, x), np.full(n, y)

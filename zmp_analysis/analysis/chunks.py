@@ -330,6 +330,10 @@ def _log_column_on_grid(log: LogData, column: str, grid: np.ndarray) -> np.ndarr
     return np.interp(grid, log.samples["time_s"].to_numpy(), log.samples[column].to_numpy())
 
 
+#: Newton–Euler's total floor wrench columns, not part of the timeseries.
+_NE_WRENCH = ("force_x_N", "force_y_N", "force_z_N", "moment_x_Nm", "moment_y_Nm", "moment_z_Nm")
+
+
 def timeseries_of(forces: pd.DataFrame, traj, log: LogData, robot: Robot) -> pd.DataFrame:
     """The timeseries of :class:`~zmp_analysis.analysis.pipeline.Analysis` from the solver's forces on ``traj``.
 
@@ -339,21 +343,23 @@ def timeseries_of(forces: pd.DataFrame, traj, log: LogData, robot: Robot) -> pd.
     # The rigid model determines the lateral floor force of the front axle
     # only as the sum over both wheels (fy_front_N); the per-wheel split the
     # replay's constraint choice produces is not physical and is left out.
-    ts = forces.reset_index(drop=True).drop(columns=["fy_left_N", "fy_right_N"], errors="ignore")
+    # Newton–Euler's total floor wrench is the sum of the contact forces it
+    # gives already; dropped so that every solver returns the same columns.
+    ts = forces.reset_index(drop=True).drop(columns=["fy_left_N", "fy_right_N", *_NE_WRENCH], errors="ignore")
     ts = pd.concat([ts, zmp.zmp_frame(ts)], axis=1)
     grid = traj.time_s
     # The roll the model took from the strokes (the exudyn body's own when
     # available), the logged roll and their difference: a consistency check
     # of a log with both strokes and roll.
     roll_model = ts.pop("roll_model_rad").to_numpy() if "roll_model_rad" in ts.columns else traj.roll_rad
-    ts["roll_rad"] = roll_model
+    ts["roll_model_rad"] = roll_model
     ts["roll_logged_rad"] = traj.roll_logged_rad
     ts["roll_residual_rad"] = roll_model - traj.roll_logged_rad
     ts["roll_rate_rad_s"] = traj.roll_rate_rad_s
     ts["roll_acc_rad_s2"] = traj.roll_acc_rad_s2
     ts["v_m_s"] = traj.v_m_s
     ts["yaw_rate_rad_s"] = traj.yaw_rate_rad_s
-    ts["lateral_accel_m_s2"] = traj.lateral_accel_m_s2
+    ts["turn_demand_m_s2"] = traj.turn_demand_m_s2
     tau = _log_column_on_grid(log, "tau_Nm", grid)
     if tau is not None:
         ts["tau_Nm"] = tau

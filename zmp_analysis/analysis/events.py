@@ -353,7 +353,7 @@ def find_events(analysis_or_timeseries, options: EventOptions | None = None, **o
     ----------
     analysis_or_timeseries : Analysis or DataFrame
         An :class:`~zmp_analysis.analysis.pipeline.Analysis`, or a table with its
-        timeseries columns: ``time_s``, ``lateral_accel_m_s2``, ``zmp_y_m``,
+        timeseries columns: ``time_s``, ``turn_demand_m_s2``, ``zmp_y_m``,
         ``roll_rad``, ``margin_m``, ``lift_off`` (``fz_left_N``,
         ``fz_right_N``, ``fz_rear_N`` optional, for lift-off values;
         ``roll_residual_rad`` optional, for ``roll_residual`` flags).

@@ -113,8 +113,8 @@ LIGHT_COLUMNS = (
     "zmp_y_m",
     "margin_m",
     "lift_off",
-    "roll_rad",
-    "lateral_accel_m_s2",
+    "roll_model_rad",
+    "turn_demand_m_s2",
     "roll_residual_rad",
     "tau_Nm",
     "tau_id_Nm",
@@ -176,11 +176,11 @@ class Analysis:
     ``actuator_force_right_N`` [N] (positive pushing the body up), the roll
     moment of Eq. (1) ``tau_id_Nm`` = (d/2)(F_L − F_R) [N m] and the force of
     the upper body on each leg at its ball-screw joint
-    ``joint_{left,right}_f{x,y,z}_N`` [N]; the motion ``roll_rad`` (the
+    ``joint_{left,right}_f{x,y,z}_N`` [N]; the motion ``roll_model_rad`` (the
     model's roll, from the strokes), ``roll_logged_rad``,
     ``roll_residual_rad`` (model − logged), ``roll_rate_rad_s``,
     ``roll_acc_rad_s2``, ``v_m_s``, ``yaw_rate_rad_s``,
-    ``lateral_accel_m_s2`` (v·ω); the logged ``tau_Nm`` if any; the strokes
+    ``turn_demand_m_s2`` (v·ω); the logged ``tau_Nm`` if any; the strokes
     ``actuator_left_m``, ``actuator_right_m`` [m] (logged and filtered, or
     from the roll through the inverse kinematics) and their common part
     ``actuator_common_m`` [m], which the model leaves out.

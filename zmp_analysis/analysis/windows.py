@@ -1,7 +1,7 @@
 """Steady windows and transients of the turning demand, the first steps of :func:`~zmp_analysis.analysis.events.find_events`.
 
 The turning demand is the lateral acceleration ``v·ω`` of the robot-frame
-origin (``lateral_accel_m_s2``), derived from the wheel speeds alone and so
+origin (``turn_demand_m_s2``), derived from the wheel speeds alone and so
 independent of the ZMP it is used to judge. The steps, in order:
 
 1. :func:`steady_stretches` segments the demand: stretches in which
@@ -58,7 +58,7 @@ class SteadyWindow:
         the end of that transient's settle allowance.
     demand_start_s : float
         Time the demand became constant [s].
-    lateral_accel_m_s2 : float
+    turn_demand_m_s2 : float
         Mean demand v·ω in the window [m/s^2].
     zmp_y_min_m, zmp_y_max_m, zmp_y_max_abs_m, zmp_y_mean_m : float
         Lateral ZMP statistics over the window [m].
@@ -76,7 +76,7 @@ class SteadyWindow:
     start_s: float
     end_s: float
     demand_start_s: float
-    lateral_accel_m_s2: float
+    turn_demand_m_s2: float
     zmp_y_min_m: float
     zmp_y_max_m: float
     zmp_y_max_abs_m: float
@@ -104,7 +104,7 @@ class Transient:
     end_s : float
         End of the transient window: ``demand_end_s + settle_s``, clipped to
         the log and the next change [s].
-    lateral_accel_before_m_s2, lateral_accel_after_m_s2 : float
+    turn_demand_before_m_s2, turn_demand_after_m_s2 : float
         Mean demand of the adjacent steady windows [m/s^2] (NaN if none).
     band_low_m, band_high_m : float
         Range of ``zmp_y`` over the adjacent steady windows [m].
@@ -138,8 +138,8 @@ class Transient:
     start_s: float
     demand_end_s: float
     end_s: float
-    lateral_accel_before_m_s2: float
-    lateral_accel_after_m_s2: float
+    turn_demand_before_m_s2: float
+    turn_demand_after_m_s2: float
     band_low_m: float
     band_high_m: float
     peak_time_s: float
@@ -166,7 +166,7 @@ class EventSignals:
     t : (n,) float
         ``time_s`` [s].
     demand : (n,) float
-        ``lateral_accel_m_s2``, the turning demand v·ω [m/s^2].
+        ``turn_demand_m_s2``, the turning demand v·ω [m/s^2].
     zy : (n,) float
         ``zmp_y_m`` [m].
     roll : (n,) float
@@ -200,9 +200,9 @@ class EventSignals:
             raise ValueError(f"find_events: need at least 2 samples, got {t.size}")
         return cls(
             t=t,
-            demand=_column(ts, "lateral_accel_m_s2").astype(float),
+            demand=_column(ts, "turn_demand_m_s2").astype(float),
             zy=_column(ts, "zmp_y_m").astype(float),
-            roll=_column(ts, "roll_rad").astype(float),
+            roll=_column(ts, "roll_model_rad").astype(float),
             margin=_column(ts, "margin_m").astype(float),
             lift=_column(ts, "lift_off").astype(bool),
             dt=float(np.median(np.diff(t))),
@@ -336,7 +336,7 @@ def steady_window(ts: pd.DataFrame, sig: EventSignals, start: int, stop: int, de
         start_s=float(t[start]),
         end_s=float(t[stop - 1]),
         demand_start_s=float(t[demand_start]),
-        lateral_accel_m_s2=float(np.mean(sig.demand[sl])),
+        turn_demand_m_s2=float(np.mean(sig.demand[sl])),
         zmp_y_min_m=float(np.nanmin(seg_zy)) if finite_zy else math.nan,
         zmp_y_max_m=float(np.nanmax(seg_zy)) if finite_zy else math.nan,
         zmp_y_max_abs_m=float(np.nanmax(np.abs(seg_zy))) if finite_zy else math.nan,
@@ -433,15 +433,15 @@ def transient(sig: EventSignals, windows: list[tuple[int, int, int]], steady: li
         rise_time_limits=opts.rise_time_limits,
         min_step=opts.min_roll_step_rad,
     )
-    a_before = before.lateral_accel_m_s2 if before is not None else math.nan
-    a_after = after.lateral_accel_m_s2 if after is not None else math.nan
+    a_before = before.turn_demand_m_s2 if before is not None else math.nan
+    a_after = after.turn_demand_m_s2 if after is not None else math.nan
     return Transient(
         kind=_transient_kind(a_before, a_after, opts.straight_tol_m_s2),
         start_s=float(t[start]),
         demand_end_s=float(t[min(max(demand_end, start), sig.n - 1)]),
         end_s=float(t[stop - 1]),
-        lateral_accel_before_m_s2=a_before,
-        lateral_accel_after_m_s2=a_after,
+        turn_demand_before_m_s2=a_before,
+        turn_demand_after_m_s2=a_after,
         band_low_m=float(band_lo),
         band_high_m=float(band_hi),
         peak_time_s=peak_time,

@@ -206,7 +206,7 @@ class Trajectory:
         )
 
     @property
-    def lateral_accel_m_s2(self) -> np.ndarray:
+    def turn_demand_m_s2(self) -> np.ndarray:
         """Turning demand v·ω of the robot-frame origin [m/s^2], shape (n,)."""
         return self.v_m_s * self.yaw_rate_rad_s
 

@@ -109,7 +109,7 @@ def draw_zmp(ts, events: Events, threshold_m: float) -> Figure:
     _legend_below(fig, ax)
     ax.set_title("Lateral ZMP (robot frame, +y left)")
     _shade_transients(axd, events, label=False)
-    td, ad = decimate(t, ts["lateral_accel_m_s2"].to_numpy(dtype=float))
+    td, ad = decimate(t, ts["turn_demand_m_s2"].to_numpy(dtype=float))
     axd.plot(td, ad, color="tab:purple", lw=1.0)
     axd.set_ylabel("demand v·ω [m/s²]")
     axd.set_xlabel("time [s]")
@@ -200,7 +200,7 @@ def draw_roll(ts, events: Events) -> Figure:
     for ax, panel in zip(axes, panels):
         _shade_transients(ax, events, label=False)
         if panel == "roll":
-            td, yd = decimate(t, np.degrees(ts["roll_rad"].to_numpy(dtype=float)))
+            td, yd = decimate(t, np.degrees(ts["roll_model_rad"].to_numpy(dtype=float)))
             ax.plot(td, yd, color="k", lw=1.0, label="model (from the strokes)")
             if "roll_logged_rad" in ts.columns:
                 td, yd = decimate(t, np.degrees(ts["roll_logged_rad"].to_numpy(dtype=float)))

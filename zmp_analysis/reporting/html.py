@@ -195,7 +195,7 @@ def _transient_table(events: Events, params: dict) -> dict:
     """Header, rows, numeric columns and row classes of the transients table."""
     rows = [
         [tr.kind, _s(tr.start_s), _s(tr.demand_end_s), _s(tr.end_s),
-         num(tr.lateral_accel_before_m_s2, 1, "{:+.3f}") + " → " + num(tr.lateral_accel_after_m_s2, 1, "{:+.3f}"),
+         num(tr.turn_demand_before_m_s2, 1, "{:+.3f}") + " → " + num(tr.turn_demand_after_m_s2, 1, "{:+.3f}"),
          f"{mm(tr.band_low_m)} … {mm(tr.band_high_m)}", _s(tr.peak_time_s), mm(tr.peak_zmp_y_m),
          num(tr.overshoot_m, 1e3, "{:.1f}"), "yes" if tr.flagged else "no",
          _deg(tr.roll_initial_rad) + " → " + _deg(tr.roll_final_rad),
@@ -212,7 +212,7 @@ def _transient_table(events: Events, params: dict) -> dict:
 def _steady_table(events: Events) -> dict:
     """Header, rows and numeric columns of the steady-windows table."""
     rows = [
-        [_s(w.start_s), _s(w.end_s), _s(w.demand_start_s), num(w.lateral_accel_m_s2, 1, "{:+.3f}"),
+        [_s(w.start_s), _s(w.end_s), _s(w.demand_start_s), num(w.turn_demand_m_s2, 1, "{:+.3f}"),
          f"{mm(w.zmp_y_min_m)} … {mm(w.zmp_y_max_m)}", num(w.zmp_y_max_abs_m, 1e3, "{:.1f}"),
          _deg(w.roll_mean_rad), num(w.min_margin_m, 1e3, "{:.1f}"),
          num(w.tau_id_mean_Nm, 1, "{:+.2f}"), num(w.tau_logged_mean_Nm, 1, "{:+.2f}")]

@@ -249,10 +249,10 @@ def _yaw_ramps(t: np.ndarray, yaw_rad_s: np.ndarray) -> list[tuple[float, float]
 
 def _turn_window(events):
     """The steady window of the turn: the one with the largest |v·ω|."""
-    windows = [w for w in events.steady_windows if math.isfinite(w.lateral_accel_m_s2)]
+    windows = [w for w in events.steady_windows if math.isfinite(w.turn_demand_m_s2)]
     if not windows:
         return None
-    return max(windows, key=lambda w: abs(w.lateral_accel_m_s2))
+    return max(windows, key=lambda w: abs(w.turn_demand_m_s2))
 
 
 def turn_sections(robot, solver: str) -> list[Section]:
@@ -344,7 +344,7 @@ def _fig14(run: _TurnRun) -> Section:
         ],
         numbers={"simulation": sim_meta, "turn_demand_start_s": turn_start, "turn_demand_end_s": turn_end,
                  "yaw_rate_ramps_s": [list(r) for r in ramps],
-                 "lateral_accel_m_s2": window.lateral_accel_m_s2 if window else None},
+                 "turn_demand_m_s2": window.turn_demand_m_s2 if window else None},
     )
 
 
