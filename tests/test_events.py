@@ -441,7 +441,8 @@ def test_summary_fields():
         assert key in s
     assert s["log"] == "run7" and s["samples"] == len(ts) and s["solver"] == "newton-euler"
     assert s["duration_s"] == pytest.approx(12.0, abs=1e-9)
-    assert s["zmp_y_m"] == {"min": ts["zmp_y_m"].min(), "max": ts["zmp_y_m"].max()}
+    # lengths are rounded to 0.1 µm in the summary
+    assert s["zmp_y_m"] == {"min": round(ts["zmp_y_m"].min(), 7), "max": round(ts["zmp_y_m"].max(), 7)}
     assert s["min_margin_m"] == pytest.approx(0.12)
     assert s["max_overshoot_m"] == pytest.approx(0.028, abs=1e-12)
     assert s["steady_zmp_y_max_abs_m"] == pytest.approx(0.002, abs=1e-12)

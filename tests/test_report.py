@@ -63,9 +63,10 @@ def test_report_files(turning, written):
 
     s = json.loads((page.parent / "summary.json").read_text())
     assert s["log"] == "turning" and s["samples"] == len(analysis.timeseries) and s["solver"] == "newton-euler"
-    assert s["zmp_y_m"]["min"] == pytest.approx(analysis.timeseries["zmp_y_m"].min(), rel=1e-12)
-    assert s["zmp_y_m"]["max"] == pytest.approx(analysis.timeseries["zmp_y_m"].max(), rel=1e-12)
-    assert s["min_margin_m"] == pytest.approx(analysis.timeseries["margin_m"].min(), rel=1e-12)
+    # summary.json rounds lengths to 0.1 µm: half of that is the most a value may move.
+    assert s["zmp_y_m"]["min"] == pytest.approx(analysis.timeseries["zmp_y_m"].min(), rel=0, abs=5e-8)
+    assert s["zmp_y_m"]["max"] == pytest.approx(analysis.timeseries["zmp_y_m"].max(), rel=0, abs=5e-8)
+    assert s["min_margin_m"] == pytest.approx(analysis.timeseries["margin_m"].min(), rel=0, abs=5e-8)
     assert len(s["transients"]) == len(events.transients) and len(s["flags"]) == len(events.flags)
     assert s["metadata"]["note"] == HOSTILE["note"]  # JSON keeps the raw text; only HTML escapes
 

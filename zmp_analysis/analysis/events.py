@@ -246,6 +246,9 @@ class Flag:
     end_s: float
     unit: str
 
+    def __repr__(self) -> str:
+        return f"Flag({self.kind} at {self.time_s:.3f} s: {_quantity(self.value, self.unit)})"
+
 
 @dataclass
 class Events:
@@ -275,6 +278,13 @@ class Events:
     parameters: dict
     verdict: str = "safe"
     closest_to_tipping: ClosestToTipping | None = None
+
+    def __repr__(self) -> str:
+        flags = ", ".join(f"{f.kind} {f.time_s:.3f} s" for f in self.flags_by_severity())
+        closest = self.closest_to_tipping
+        tip = "" if closest is None else f"; closest to tipping {closest.margin_m * 1e3:.1f} mm at {closest.time_s:.3f} s"
+        return (f"Events({self.verdict}: {len(self.flags)} flag(s)" + (f" [{flags}]" if flags else "")
+                + f", {len(self.steady_windows)} steady windows, {len(self.transients)} transients{tip})")
 
     @property
     def flagged(self) -> bool:
@@ -317,6 +327,13 @@ class Events:
             "transients": pd.DataFrame([asdict(t) for t in self.transients], columns=_names(Transient)),
             "flags": pd.DataFrame([asdict(f) for f in self.flags], columns=_names(Flag)),
         }
+
+
+def _quantity(value: float, unit: str) -> str:
+    """``value`` for a person: lengths in mm, others in their unit."""
+    if unit == "m":
+        return f"{value * 1e3:.1f} mm"
+    return f"{value:.4g} {unit}"
 
 
 def _names(cls) -> list[str]:

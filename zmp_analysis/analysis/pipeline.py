@@ -201,6 +201,7 @@ class Analysis:
         self._cutoff_hz = cutoff_hz
         self._held = timeseries
         self._light: pd.DataFrame | None = None
+        self._by_time: tuple[pd.DataFrame, pd.DataFrame] | None = None
         self._progress = progress
 
     @property
@@ -219,15 +220,23 @@ class Analysis:
     def timeseries(self) -> pd.DataFrame:
         """The timeseries (see the class notes); when streamed, its :data:`LIGHT_COLUMNS` only.
 
-        A streamed analysis computes them on first access (one pass over the
-        chunks, or the pass :meth:`timeseries_blocks` made already).
+        Indexed by time: the index (named ``time_s``) holds the ``time_s``
+        column's values, so ``a.timeseries["zmp_y_m"].plot()`` draws against
+        seconds; the column stays, as in the files. A streamed analysis
+        computes them on first access (one pass over the chunks, or the pass
+        :meth:`timeseries_blocks` made already).
         """
         if self._held is not None:
-            return self._held
-        if self._light is None:
-            for _ in self.timeseries_blocks():
-                pass
-        return self._light
+            frame = self._held
+        else:
+            if self._light is None:
+                for _ in self.timeseries_blocks():
+                    pass
+            frame = self._light
+        if self._by_time is None or self._by_time[0] is not frame:
+            index = pd.Index(frame["time_s"].to_numpy(), name="time_s")
+            self._by_time = (frame, frame.set_axis(index, axis=0))
+        return self._by_time[1]
 
     def timeseries_blocks(self) -> Iterator[pd.DataFrame]:
         """The full timeseries in blocks of rows, in order (indexed by grid sample).

@@ -78,6 +78,11 @@ class ClosestToTipping:
     zmp_y_m: float
     phase: str | None = None
 
+    def __repr__(self) -> str:
+        edge = f" ({self.edge} edge)" if self.edge else ""
+        phase = f", {self.phase}" if self.phase else ""
+        return f"ClosestToTipping({self.margin_m * 1e3:.1f} mm{edge} at {self.time_s:.3f} s{phase})"
+
 
 #: How :func:`verdict_sentence` names one flag of each kind (plural: with an "s").
 KIND_WORDS = {"lift_off": "lift-off", "margin": "low margin", "overshoot": "overshoot",

@@ -86,6 +86,10 @@ class SteadyWindow:
     tau_id_mean_Nm: float = math.nan
     tau_logged_mean_Nm: float = math.nan
 
+    def __repr__(self) -> str:
+        return (f"SteadyWindow({self.start_s:.3f}-{self.end_s:.3f} s, demand {self.turn_demand_m_s2:+.3f} m/s², "
+                f"zmp_y {self.zmp_y_min_m * 1e3:+.1f}..{self.zmp_y_max_m * 1e3:+.1f} mm)")
+
 
 @dataclass
 class Transient:
@@ -156,6 +160,11 @@ class Transient:
     roll_settling_time_s: float = math.nan
     roll_settling_min_rad: float = math.nan
     roll_settling_max_rad: float = math.nan
+
+    def __repr__(self) -> str:
+        return (f"Transient({self.kind} {self.start_s:.3f}-{self.end_s:.3f} s, zmp_y peak "
+                f"{self.peak_zmp_y_m * 1e3:+.1f} mm at {self.peak_time_s:.3f} s, overshoot "
+                f"{self.overshoot_m * 1e3:.1f} mm{', flagged' if self.flagged else ''})")
 
 @dataclass(frozen=True)
 class EventSignals:

@@ -64,8 +64,8 @@ def _print_result(analysis, events, report_dir) -> None:
     """The lines printed for one analysed log."""
     ts = analysis.timeseries
     print(
-        f"{analysis.name}: {len(ts)} samples, zmp_y {ts['zmp_y_m'].min():+.4f}..{ts['zmp_y_m'].max():+.4f} m, "
-        f"min margin {ts['margin_m'].min():.4f} m, {len(events.flags)} flag(s) -> {report_dir}"
+        f"{analysis.name}: {len(ts)} samples, zmp_y {ts['zmp_y_m'].min() * 1e3:+.1f}..{ts['zmp_y_m'].max() * 1e3:+.1f} mm, "
+        f"min margin {ts['margin_m'].min() * 1e3:.1f} mm, {len(events.flags)} flag(s) -> {report_dir}"
     )
     print(f"  {events.verdict_sentence()}")
     check = getattr(analysis, "filter_check", None)

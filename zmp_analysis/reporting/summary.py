@@ -101,7 +101,58 @@ def build_summary(analysis, events: Events) -> dict:
         "verdict_sentence": events.verdict_sentence(),
         "closest_to_tipping": ev["closest_to_tipping"],
     }
-    return jsonable(out)
+    return rounded(jsonable(out), time_decimals(t))
+
+
+#: Decimals kept per unit suffix of a key, most specific first: lengths to
+#: 0.1 µm, angles to 0.1 µrad, forces and moments to 1 mN (m), rates and
+#: accelerations to 1e-6 of their unit. A ``_s`` key is a time, rounded by
+#: :func:`time_decimals`; a key without a known suffix keeps its digits.
+_DECIMALS = (
+    ("_m_s3", 6), ("_m_s2", 6), ("_m_s", 6), ("_rad_s2", 6), ("_rad_s", 6), ("_s", None),
+    ("_kgm2", 6), ("_kg", 6), ("_Nm", 3), ("_N", 3), ("_rad", 7), ("_m", 7), ("_pct", 3),
+    ("_hz", 6), ("_Hz", 6),
+)
+
+#: Flag ``unit`` -> the suffix whose rule rounds its ``value``.
+_UNIT_SUFFIX = {"m": "_m", "N": "_N", "Nm": "_Nm", "rad": "_rad", "s": "_s"}
+
+
+def time_decimals(t: np.ndarray) -> int:
+    """Decimals that resolve every sample of the grid ``t`` [s] (3 for 1 kHz, 2 for 50 Hz)."""
+    if t.size < 2 or not t[-1] > t[0]:
+        return 6
+    step = (t[-1] - t[0]) / (t.size - 1)
+    return max(0, math.ceil(math.log10(1.0 / step) - 1e-9))
+
+
+def _rule(key: str, inherited: int | None | bool, time_dec: int):
+    for suffix, decimals in _DECIMALS:
+        if key.endswith(suffix):
+            return time_dec if decimals is None else decimals
+    return inherited
+
+
+def rounded(obj, time_dec: int, _decimals=False):
+    """``obj`` (JSON-ready) with every float rounded to what its key's unit means.
+
+    A dict's values follow their own key's rule, or their parent's when the key
+    has no unit (``{"min", "max"}`` of ``zmp_y_m``); a flag's ``value`` follows
+    its ``unit``. ``False`` (the default) leaves a number as it is.
+    """
+    if isinstance(obj, dict):
+        out = {}
+        for key, value in obj.items():
+            rule = _rule(key, _decimals, time_dec)
+            if key == "value" and isinstance(obj.get("unit"), str) and obj["unit"] in _UNIT_SUFFIX:
+                rule = _rule(_UNIT_SUFFIX[obj["unit"]], False, time_dec)
+            out[key] = rounded(value, time_dec, rule)
+        return out
+    if isinstance(obj, list):
+        return [rounded(v, time_dec, _decimals) for v in obj]
+    if isinstance(obj, float) and _decimals is not False and _decimals is not None:
+        return round(obj, _decimals) + 0.0  # + 0.0: no "-0.0"
+    return obj
 
 
 def _robot_model(robot) -> dict | None:
