@@ -40,6 +40,7 @@ from zmp_analysis.io.blocks import BlockReader
 from zmp_analysis.io.rawfile import memory_error
 from zmp_analysis.io.csvtext import checked_metadata
 from zmp_analysis.io.files import write_atomic
+from zmp_analysis.io.formats import is_parquet, log_format
 from zmp_analysis.io.rules import (
     IN_MEMORY,
     RowLocator,
@@ -205,14 +206,17 @@ class LogData:
 
 def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.PathLike | None = None,
              min_samples: int = 10, limits: PhysicalLimits | None = None, *,
-             strict: bool = False) -> LogData:
+             strict: bool = False, topics=None) -> LogData:
     """Read and validate a log file.
 
     Parameters
     ----------
     path : path-like
         CSV log (UTF-8): ``# key: value`` metadata lines, a header row, one row
-        per sample.
+        per sample. A path ending in ``.parquet`` or ``.pq`` is a Parquet log
+        (:func:`~zmp_analysis.io.parquet.read_parquet_log`, same rules); a
+        rosbag2 directory, ``.mcap``, ``.db3`` or ROS 1 ``.bag`` is a bag read
+        through ``topics`` (:func:`~zmp_analysis.io.bags.read_bag`).
     aliases : mapping of str to str, or path-like, optional
         ``{name_in_file: canonical_or_variant_name}``, or a TOML file holding that
         mapping as a table ``[aliases]``. Applied before unit conversion, so
@@ -230,6 +234,10 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
         Refuse a column with no known unit suffix and an alias naming no
         column. Default: such a column is dropped and the alias ignored, with
         one notice line on stderr naming them.
+    topics : path-like, mapping or TopicMap, optional
+        The topic map of a bag (:mod:`zmp_analysis.io.topics`); needed for a
+        bag, ignored for CSV and Parquet logs (which ignore it, as a bag
+        ignores ``aliases`` and ``strict``).
 
     Returns
     -------
@@ -257,6 +265,15 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
         limits after the last block).
     """
     check_reader_arguments(min_samples, limits)
+    kind = log_format(path)
+    if kind == "bag":
+        from zmp_analysis.io.bags import read_bag
+
+        return read_bag(path, topics, min_samples=min_samples, limits=limits)
+    if kind == "parquet":
+        from zmp_analysis.io.parquet import read_parquet_log
+
+        return read_parquet_log(path, aliases, min_samples, limits, strict=strict)
     label = os.fsdecode(path)
     reader = BlockReader(Path(label), load_aliases(aliases, label), min_samples, limits,
                          strict=strict, notice=print_notice)
@@ -282,7 +299,8 @@ def write_log(log: LogData, path: str | os.PathLike) -> Path:
         Samples with canonical SI names (``time_s`` is written first), finite
         values, strictly increasing time; metadata of strings without line breaks.
     path : path-like
-        Target file.
+        Target file; one ending in ``.parquet`` or ``.pq`` is written as Parquet
+        (:func:`~zmp_analysis.io.parquet.write_parquet_log`).
 
     Returns
     -------
@@ -297,6 +315,10 @@ def write_log(log: LogData, path: str | os.PathLike) -> Path:
     OSError
         If the file cannot be written.
     """
+    if is_parquet(path):
+        from zmp_analysis.io.parquet import write_parquet_log
+
+        return write_parquet_log(log, path)
     target = Path(path)
     label = str(target)
     rows = RowLocator(label)
