@@ -33,6 +33,7 @@ import pandas as pd
 from zmp_analysis.analysis import chunks, cutoff, events
 from zmp_analysis.dynamics import kinematics
 from zmp_analysis.io import MAX_LINE_BYTES, LogData, LogStream, PhysicalLimits, read_log
+from zmp_analysis.io.formats import log_format
 from zmp_analysis.io.units import MAX_TIME_STEP_S, max_time_step_for
 from zmp_analysis.model import Robot, load_robot
 
@@ -377,6 +378,7 @@ def analyze(
     strict: bool = False,
     min_samples: int = 10,
     chunk_samples: int | None = None,
+    topics=None,
     progress: Callable[[float], object] | None = None,
 ) -> Analysis:
     """Replay a log and compute reaction forces, ZMP and margin.
@@ -403,6 +405,10 @@ def analyze(
         (default: dropped and ignored, with a notice on stderr).
     min_samples : int
         Fewest samples a log read from a path may have [-].
+    topics : path-like, mapping or TopicMap, optional
+        The topic map of a bag (a rosbag2 directory, ``.mcap``, ``.db3`` or
+        ROS 1 ``.bag``; :func:`~zmp_analysis.io.bags.read_bag`); ignored for
+        CSV and Parquet logs. A bag or a Parquet log is read whole.
     chunk_samples : int, optional
         Stream the log in chunks of this many kept samples (a log of at most
         that many grid samples is one chunk, held). Default: one chunk, or
@@ -423,8 +429,9 @@ def analyze(
     if isinstance(log, LogData):
         log.check_limits(limits)  # as a read of the path does
     else:
-        if chunk_samples is None and not is_long_log(log):
-            log = read_log(log, aliases=aliases, min_samples=min_samples, limits=limits, strict=strict)
+        if log_format(log) != "csv" or (chunk_samples is None and not is_long_log(log)):
+            log = read_log(log, aliases=aliases, min_samples=min_samples, limits=limits, strict=strict,
+                           topics=topics)
         else:
             scan = None if progress is None else (lambda f: progress(_SCAN_SHARE * f))
             log = LogStream(log, aliases=aliases, min_samples=min_samples, limits=limits, progress=scan,

@@ -1,8 +1,8 @@
 """Command-line front end: ``zmp-analyze``.
 
 A thin argparse wrapper around the library: each subcommand is a module of
-this package (``run`` for ``zmp-analyze LOG ...``, ``batch``, ``simulate``,
-``design``, ``model``, ``paper``) that parses its arguments and calls library
+this package (``run`` for ``zmp-analyze LOG ...``, ``batch``, ``convert``,
+``simulate``, ``design``, ``model``, ``paper``) that parses its arguments and calls library
 functions; :func:`main` dispatches and maps errors to exit codes.
 
 Exit codes: 0 success; 1 a log failed in a batch, or a flag was raised with
@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import sys
 
-from zmp_analysis.cli import batch, design, model, paper, run, simulate
+from zmp_analysis.cli import batch, convert, design, model, paper, run, simulate
 from zmp_analysis.cli.common import EXIT_OK, EXIT_USAGE, UsageError, exit_code_for
 from zmp_analysis.errors import ZmpError, one_line
 
 __all__ = ["main"]
 
-_HANDLERS = {"batch": batch.run, "simulate": simulate.run, "design": design.run, "model": model.run,
-             "paper": paper.run}
+_HANDLERS = {"batch": batch.run, "convert": convert.run, "simulate": simulate.run, "design": design.run,
+             "model": model.run, "paper": paper.run}
 
 
 def main(argv=None) -> int:

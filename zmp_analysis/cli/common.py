@@ -181,6 +181,11 @@ def add_analysis_options(p: argparse.ArgumentParser) -> None:
              "(docs/log_format.md)",
     )
     p.add_argument(
+        "--topics", default=None, metavar="TOML",
+        help="topic map of ROS bags: which topic and field feeds which log column "
+             "(docs/log_format.md; needed for a bag, ignored for CSV and Parquet logs)",
+    )
+    p.add_argument(
         "--strict", action="store_true",
         help="refuse a log with a column of no known unit suffix, or an alias naming no column "
              "(default: dropped and ignored, with a notice on stderr)",
@@ -227,14 +232,17 @@ def analysis_options(args, default_replay_jobs: int = 1):
 
 
 def read_options(args) -> dict:
-    """``aliases`` (the alias file loaded once, or None) and ``strict`` from the parsed options.
+    """``aliases`` (the alias file loaded once, or None), ``strict`` and ``topics`` (the
+    topic map loaded once, or None) from the parsed options.
 
-    A bad alias file is a :class:`~zmp_analysis.errors.LogFormatError` naming it.
+    A bad alias file or topic map is a :class:`~zmp_analysis.errors.LogFormatError` naming it.
     """
     from zmp_analysis.io.rules import load_aliases
 
+    from zmp_analysis.io.topics import load_topics
     aliases = None if args.aliases is None else load_aliases(args.aliases, args.aliases)
-    return {"aliases": aliases, "strict": bool(args.strict)}
+    topics = None if getattr(args, "topics", None) is None else load_topics(args.topics)
+    return {"aliases": aliases, "strict": bool(args.strict), "topics": topics}
 
 
 def check_out_dir(out: Path) -> None:

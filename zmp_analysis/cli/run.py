@@ -25,7 +25,7 @@ from zmp_analysis.errors import ZmpError, one_line
 
 __all__ = ["COMMANDS", "build_parser", "run"]
 
-COMMANDS = ("batch", "simulate", "design", "model", "paper")
+COMMANDS = ("batch", "convert", "simulate", "design", "model", "paper")
 """The subcommands; any other first argument is a log of the run command."""
 
 
@@ -36,7 +36,9 @@ def build_parser() -> Parser:
         description="Replay logs and write ZMP reports.",
         epilog=f"other commands: zmp-analyze {{{','.join(COMMANDS)}}} --help\n{EXIT_CODES_HELP}",
     )
-    p.add_argument("logs", nargs="+", metavar="LOG", help="log CSV file(s)")
+    p.add_argument("logs", nargs="+", metavar="LOG",
+                   help="log file(s): CSV, Parquet, or a ROS bag (rosbag2 directory, .mcap, .db3, "
+                        "ROS 1 .bag; with --topics)")
     add_analysis_options(p)
     p.add_argument(
         "--chunk-samples", type=positive_int, default=None, metavar="N",

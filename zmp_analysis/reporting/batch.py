@@ -37,7 +37,9 @@ from pathlib import Path
 
 from zmp_analysis.io.files import clean_stale, raise_if_interrupted, write_atomic
 from zmp_analysis.errors import ZmpError
+from zmp_analysis.io.formats import is_bag, is_log_path
 from zmp_analysis.io.rules import load_aliases
+from zmp_analysis.io.topics import load_topics
 from zmp_analysis.analysis.verdict import SEVERITY, VERDICTS
 from zmp_analysis.analysis.pipeline import AnalysisOptions
 from zmp_analysis.reporting.html import VERDICT_CLASSES, mm, num, render
@@ -127,7 +129,11 @@ class BatchResult:
 
 
 def expand_paths(specs, exclude_dir=None) -> list[Path]:
-    """Log files named by paths, directories (their ``*.csv``) and glob patterns.
+    """Log files named by paths, directories (their logs: ``*.csv``, ``*.parquet``, bags) and glob patterns.
+
+    A rosbag2 directory is one log, named or found (by a pattern or in a
+    directory given); so are ``.mcap``, ``.db3`` and ROS 1 ``.bag`` files
+    (:func:`~zmp_analysis.io.formats.is_log_path`).
 
     Parameters
     ----------
@@ -165,15 +171,16 @@ def expand_paths(specs, exclude_dir=None) -> list[Path]:
     for spec in specs:
         text = str(spec)
         path = Path(text)
-        if path.is_dir():
-            found = sorted(p for p in path.glob("*.csv") if p.is_file() and not is_output(p))
-            if not found:
-                raise FileNotFoundError(f"batch: directory {text} contains no *.csv log")
-        elif path.is_file():
+        if path.is_file() or (path.is_dir() and is_bag(path)):
             found = [path]
+        elif path.is_dir():
+            found = sorted(p for p in path.iterdir() if is_log_path(p) and not is_output(p))
+            if not found:
+                raise FileNotFoundError(f"batch: directory {text} contains no log (*.csv, *.parquet, "
+                                        "a bag: *.mcap, *.db3, *.bag or a rosbag2 directory)")
         elif _GLOB_CHARS & set(text):
             found = sorted(Path(p) for p in glob.glob(text, recursive=True)
-                           if Path(p).is_file() and not is_output(Path(p)))
+                           if (Path(p).is_file() or (Path(p).is_dir() and is_bag(p))) and not is_output(Path(p)))
             if not found:
                 raise FileNotFoundError(f"batch: pattern {text!r} matches no file")
         else:
@@ -231,6 +238,7 @@ def run_batch(
     aliases=None,
     strict: bool = False,
     payload=None,
+    topics=None,
 ) -> BatchResult:
     """Analyse many logs and write their reports, an ``index.html`` and a ``summary.csv``.
 
@@ -275,6 +283,9 @@ def run_batch(
     payload : mapping, optional
         Keyword arguments of :meth:`~zmp_analysis.model.Robot.with_payload` (a
         point mass added to the robot of every log), or None.
+    topics : path-like, mapping or TopicMap, optional
+        The topic map of every bag (loaded once, here, and sent to the
+        workers); CSV and Parquet logs ignore it.
 
     Returns
     -------
@@ -298,7 +309,7 @@ def run_batch(
     """
     # Long by its docstring (the batch's whole contract); the steps are _plan and _collect.
     out, files, names, options, tasks = _plan(paths, out_dir, options, jobs, scheduler, robot_path,
-                                              (aliases, strict), payload)
+                                              (aliases, strict), payload, topics)
     # A cluster is checked before anything is created: a batch that cannot
     # start leaves no empty output directory behind.
     client, own_client = dask_client(scheduler, scheduler_timeout_s) if scheduler is not None else (None, False)
@@ -333,7 +344,8 @@ def run_batch(
     return result
 
 
-def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, False), payload=None):
+def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, False), payload=None,
+          topics=None):
     """Check the arguments, the robot and the aliases; the output directory, the log files,
     their report names, the options and one task (``process_log``'s arguments) per log."""
     if int(jobs) != jobs or jobs < 1:
@@ -352,10 +364,11 @@ def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, F
     batch_robot(robot_path, payload)
     payload = None if payload is None else dict(payload)
     aliases = None if reading[0] is None else load_aliases(reading[0], "batch")
+    topics = None if topics is None else load_topics(topics)
     out_abs = str(out.resolve())
     robot_arg = None if robot_path is None else str(Path(robot_path).resolve())
     # Absolute paths: workers of a cluster need not share the caller's cwd.
-    tasks = [(str(p.resolve()), out_abs, options, robot_arg, n, aliases, bool(reading[1]), payload)
+    tasks = [(str(p.resolve()), out_abs, options, robot_arg, n, aliases, bool(reading[1]), payload, topics)
              for p, n in zip(files, names)]
     return out, files, names, options, tasks
 

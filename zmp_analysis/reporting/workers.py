@@ -171,7 +171,7 @@ def batch_robot(robot_path, payload=None):
 
 
 def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_path=None, name: str | None = None,
-                aliases=None, strict: bool = False, payload=None) -> LogOutcome:
+                aliases=None, strict: bool = False, payload=None, topics=None) -> LogOutcome:
     """Analyse one log and write its report; errors become a failed outcome.
 
     Parameters
@@ -194,6 +194,8 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
     payload : mapping, optional
         Keyword arguments of :meth:`~zmp_analysis.model.Robot.with_payload`: a
         point mass added to the robot.
+    topics : TopicMap, mapping or path-like, optional
+        The topic map of a bag (ignored for CSV and Parquet logs).
 
     Returns
     -------
@@ -207,7 +209,8 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
     name = name or report_stem(path.stem)
     try:
         robot = batch_robot(robot_path, payload)
-        analysis = analyze(path, robot=robot, options=options or AnalysisOptions(), aliases=aliases, strict=strict)
+        analysis = analyze(path, robot=robot, options=options or AnalysisOptions(), aliases=aliases, strict=strict,
+                           topics=topics)
         # Events after the report: a streamed log's timeseries is then computed once, while
         # timeseries.csv is written, and the summary is the one in summary.json.
         report = write_report(analysis, None, out_dir, name=name)
