@@ -55,7 +55,7 @@ __all__ = [
 ]
 
 SCENARIOS = ("turning", "friction", "push")
-CONTROLLERS = ("proposed", "conventional")
+CONTROLLERS = ("proposed", "conventional", "preview")
 
 FIG12_HALF_AMPLITUDE_RAD = 0.075
 """Half peak-to-peak roll of the paper's Fig. 12 limit cycle [rad] (it swings between +0.07 and −0.08 rad)."""
@@ -77,7 +77,9 @@ class SimulationOptions:
 
     Parameters
     ----------
-    controller : {"proposed", "conventional"}
+    controller : {"proposed", "conventional", "preview"}
+        The paper's roll-rate compensator, a PD on the roll angle, or the ZMP
+        preview controller (:mod:`zmp_analysis.controller.preview`).
     preset : {"default", "paper"}
         Compensator preset whose values fill the unset kc/w1/w2.
     kc_Nm_s_rad : float, optional
@@ -124,6 +126,13 @@ class SimulationOptions:
         The ``push`` force toward +y [N], its start and end [s] and edge ramp time [s].
     turn_speed_m_s, turn_yaw_rate_rad_s : float
         Cruise speed [m/s] and steady yaw rate [rad/s] of ``turning``.
+    preview_s : float
+        Preview horizon of the ``preview`` controller [s]: how far ahead it
+        reads the planned v(t), ω(t); 0 makes it causal (the lateral
+        acceleration unknown, estimated by its observer).
+    preview_rate_hz : float
+        Control rate of the ``preview`` controller [Hz]; it must divide
+        ``rate_hz`` into an integer number of log samples per period.
     """
 
     controller: str = "proposed"
@@ -153,6 +162,8 @@ class SimulationOptions:
     push_ramp_s: float = 0.02
     turn_speed_m_s: float = 1.0
     turn_yaw_rate_rad_s: float = 0.6
+    preview_s: float = 1.5
+    preview_rate_hz: float = 200.0
 
 
 
@@ -195,6 +206,8 @@ def resolve_options(scenario: str, options: SimulationOptions) -> SimulationOpti
     check_number("push_end_s", options.push_end_s, nonnegative=True)
     check_number("turn_speed_m_s", options.turn_speed_m_s)
     check_number("turn_yaw_rate_rad_s", options.turn_yaw_rate_rad_s)
+    check_number("preview_s", options.preview_s, nonnegative=True)
+    check_number("preview_rate_hz", options.preview_rate_hz, positive=True)
     if options.push_end_s < options.push_start_s:
         raise ValueError(
             f"simulation option push_end_s ({options.push_end_s}) must not be before push_start_s "

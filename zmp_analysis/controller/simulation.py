@@ -79,6 +79,8 @@ import pandas as pd
 from zmp_analysis.controller.closed_loop import ClosedLoop, integrate
 from zmp_analysis.controller.design import compensator_ss, stability_verdict
 from zmp_analysis.controller.parameters import ConventionalParameters, PlantParameters, resolve_controller
+from zmp_analysis.controller.preview import PreviewParameters
+from zmp_analysis.controller.preview_loop import HELD_GAINS, run_preview_loop
 from zmp_analysis.controller.scenarios import (
     BUNDLED_LOGS,
     CONTROLLERS,
@@ -142,7 +144,8 @@ class SimulationResult:
     time_s : [s]
     roll_rad : θ [rad]
     roll_rate_rad_s : θ̇ [rad/s]
-    compensator_state : x of the compensator realisation [rad] (0 for conventional)
+    compensator_state : x of the compensator realisation [rad] (0 for conventional; preview: the held
+        controller output [N m])
     tau_Nm : actuator roll moment τ (controller + compensation) [N m]
     tau_comp_Nm : friction-compensation part τ_c of τ (Eq. 10) [N m]
     tau_friction_Nm : actuator friction moment τ_f [N m]
@@ -185,6 +188,8 @@ class SimulationResult:
 def _controller_gains(opts: SimulationOptions, plant: PlantParameters) -> tuple[tuple, dict[str, str]]:
     """Gains ``(ac, bc, cc, dc, kp, kd)`` of the chosen controller (see :class:`ClosedLoop`) and its log-header entries."""
     info: dict[str, str] = {"controller": opts.controller}
+    if opts.controller == "preview":
+        return HELD_GAINS, info
     if opts.controller == "proposed":
         params = resolve_controller(opts.preset, opts.kc_Nm_s_rad, opts.w1_hz, opts.w2_hz)
         ac, bc, cc, dc = compensator_ss(params)
@@ -258,7 +263,8 @@ def _logged_moments(model: ClosedLoop, gains, plant: PlantParameters, profiles, 
     return tau, tc_log, tau_f
 
 
-def simulate_core(scenario: str, options: SimulationOptions | None = None, plant: PlantParameters | None = None):
+def simulate_core(scenario: str, options: SimulationOptions | None = None, plant: PlantParameters | None = None,
+                  yaw_coupling_kgm2: float = 0.0):
     """Simulate a scenario; no robot geometry needed.
 
     Parameters
@@ -268,6 +274,11 @@ def simulate_core(scenario: str, options: SimulationOptions | None = None, plant
     options : SimulationOptions, optional
     plant : PlantParameters, optional
         Roll plant (default: the paper's J, M, h).
+    yaw_coupling_kgm2 : float
+        ∫ x z dm of the robot [kg m²], the yaw–roll coupling of the ZMP that
+        the ``preview`` controller's model includes (default 0, the lumped
+        model; :func:`simulate` passes the robot's). The plant integrated is
+        Eq. (2) whatever this is.
 
     Returns
     -------
@@ -291,9 +302,31 @@ def simulate_core(scenario: str, options: SimulationOptions | None = None, plant
     inputs = _input_function(scenario, opts, plant)
     half_step_inputs = inputs(np.arange(2 * n_steps + 1) * (0.5 * h))
     y0 = (opts.initial_roll_rad, 0.0, 0.0)
-    th, om, x, stuck, sgn, events = integrate(
-        model, half_step_inputs, inputs, n_steps, n_sub, h, y0, opts.fall_limit_rad
-    )
+    if opts.controller == "preview":
+        params = PreviewParameters(preview_s=opts.preview_s, rate_hz=opts.preview_rate_hz,
+                                   yaw_coupling_kgm2=float(yaw_coupling_kgm2))
+        info.update(params.as_metadata())
+        info["preview_source"] = (
+            "none: causal, the lateral acceleration estimated by the observer" if params.horizon_steps == 0
+            else "the scenario's planned speed and yaw rate"
+        )
+
+        def plan(t):
+            v, w, *_ = scenario_inputs(scenario, opts, t)
+            return v, w
+
+        def refs(t):
+            _v, _w, _f, ref, ref_angle = scenario_inputs(scenario, opts, t)
+            return ref, ref_angle
+
+        th, om, x, stuck, sgn, _d_hat, events = run_preview_loop(
+            params, plant, model, half_step_inputs, inputs, plan, refs, n_log_intervals, n_sub, h, period,
+            y0[:2], opts.fall_limit_rad,
+        )
+    else:
+        th, om, x, stuck, sgn, events = integrate(
+            model, half_step_inputs, inputs, n_steps, n_sub, h, y0, opts.fall_limit_rad
+        )
 
     time_s = np.arange(n_log_intervals + 1) * period
     profiles = scenario_inputs(scenario, opts, time_s)
@@ -513,7 +546,12 @@ def simulate(scenario: str, options: SimulationOptions | None = None, robot=None
         from zmp_analysis.model import load_robot
 
         robot = load_robot()
-    res = simulate_core(scenario, options, PlantParameters.from_robot(robot))
+    coupling = 0.0
+    if options is not None and options.controller == "preview":
+        from zmp_analysis.controller.preview import yaw_coupling_kgm2
+
+        coupling = yaw_coupling_kgm2(robot)
+    res = simulate_core(scenario, options, PlantParameters.from_robot(robot), yaw_coupling_kgm2=coupling)
     columns = _log_columns(res, robot)
     frame = pd.DataFrame({k: np.asarray(v, dtype=np.float64) + 0.0 for k, v in columns.items()})
     return LogData.from_frame(frame, _log_metadata(scenario, res, robot))
