@@ -32,12 +32,13 @@ an offset), so the whole log has one heading and one path.
 
 Solve
 -----
-Newton–Euler is pointwise in time: it solves the kept samples only. The
-exudyn replay is a time integration: a chunk replays from
-``a - MID_LOG_WARMUP_STEPS`` (inside the overlap, where the kinematics are
-already exact) through the replay's own start-up, and the warm-up rows are
-dropped; the first chunk starts at the log's start as one replay does. Each
-chunk's exudyn model is released after its solve.
+Newton–Euler and exudyn's inverse dynamics (``exudyn``) are pointwise in
+time: they solve the kept samples only. The time-integrated exudyn replay
+(``exudyn-dynamic``) is not: a chunk replays from ``a - MID_LOG_WARMUP_STEPS``
+(inside the overlap, where the kinematics are already exact) through the
+replay's own start-up, and the warm-up rows are dropped; the first chunk
+starts at the log's start as one replay does. Each chunk's exudyn model is
+released after its solve.
 """
 
 from __future__ import annotations
@@ -299,25 +300,31 @@ def _chain(first: pd.DataFrame, rest: Iterator[pd.DataFrame]) -> Iterator[pd.Dat
 
 
 def solve(traj, robot: Robot, solver: str, progress=None, replay_jobs: int = 1) -> pd.DataFrame:
-    """The contact forces of ``traj`` by ``solver`` ("newton-euler" or "exudyn").
+    """The contact forces of ``traj`` by ``solver`` ("newton-euler", "exudyn" or "exudyn-dynamic").
 
+    "exudyn" is exudyn's inverse dynamics at each sample
+    (:func:`~zmp_analysis.dynamics.replay.inverse_dynamics`), "exudyn-dynamic"
+    the time-integrated replay (:func:`~zmp_analysis.dynamics.replay.replay`).
     exudyn is imported only when it is the solver; ``replay_jobs > 1`` splits
-    the replay over processes (:func:`~zmp_analysis.dynamics.replay.replay_parallel`).
+    either over processes (:func:`~zmp_analysis.dynamics.replay.replay_parallel`).
     """
     if solver == "newton-euler":
         return newton_euler.solve(traj, robot)
     from zmp_analysis.dynamics import replay
 
+    method = "inverse" if solver == "exudyn" else "dynamic"
     if replay_jobs > 1:
-        return replay.replay_parallel(traj, robot, replay_jobs, progress=progress)
+        return replay.replay_parallel(traj, robot, replay_jobs, progress=progress, method=method)
+    if method == "inverse":
+        return replay.inverse_dynamics(traj, robot, progress=progress)
     return replay.replay(traj, robot, progress=progress)
 
 
 def warmup_steps(solver: str) -> int:
-    """Steps a chunk replays before its first kept sample: exudyn's
-    :data:`~zmp_analysis.dynamics.replay.MID_LOG_WARMUP_STEPS`; none for
-    Newton–Euler, which is pointwise in time."""
-    if solver != "exudyn":
+    """Steps a chunk replays before its first kept sample: the time-integrated
+    replay's :data:`~zmp_analysis.dynamics.replay.MID_LOG_WARMUP_STEPS`; none for
+    Newton–Euler and exudyn's inverse dynamics, which are pointwise in time."""
+    if solver != "exudyn-dynamic":
         return 0
     from zmp_analysis.dynamics.replay import MID_LOG_WARMUP_STEPS
 

@@ -41,7 +41,7 @@ __all__ = ["SOLVERS", "LIGHT_COLUMNS", "AnalysisOptions", "Analysis", "analyze",
            "resolve_options", "is_long_log"]
 
 #: Names accepted for ``AnalysisOptions.solver``.
-SOLVERS = ("exudyn", "newton-euler")
+SOLVERS = ("exudyn", "exudyn-dynamic", "newton-euler")
 
 
 @dataclass(frozen=True)
@@ -50,9 +50,11 @@ class AnalysisOptions:
 
     Attributes
     ----------
-    solver : {"exudyn", "newton-euler"}
-        Contact-force solver: the exudyn multibody replay (constraint forces),
-        or the vectorised Newton–Euler path (momentum rates; fast).
+    solver : {"exudyn", "exudyn-dynamic", "newton-euler"}
+        Contact-force solver: exudyn's multibody model solved for its
+        constraint forces at each sample (inverse dynamics), the same model
+        integrated in time along the prescribed motion (``exudyn-dynamic``),
+        or the vectorised Newton–Euler path (momentum rates; fastest).
     cutoff_hz : float, "auto" or None
         Zero-phase low-pass cutoff applied to the log before differentiation
         [Hz]; ``"auto"`` (default) chooses it per log by Winter's residual
@@ -69,10 +71,10 @@ class AnalysisOptions:
         ZMP movement of the roll content the filter removed that raises a
         ``filtered_content`` flag [m]. Default 0.005 m, half the steady band.
     replay_jobs : int
-        Processes the exudyn replay of one log is split over
-        (:func:`~zmp_analysis.dynamics.replay.replay_parallel`); 1 replays in this
-        process. The parts agree with one replay to the integrator's own
-        accuracy (docs/accuracy.md).
+        Processes the exudyn solve of one log is split over
+        (:func:`~zmp_analysis.dynamics.replay.replay_parallel`); 1 solves in this
+        process. The parts agree with one solve to round-off (``exudyn``) or
+        to the integrator's own accuracy (``exudyn-dynamic``; docs/accuracy.md).
     """
 
     solver: str = "exudyn"
@@ -396,7 +398,7 @@ def analyze(
         Robot description; default the bundled PR1.
     options : AnalysisOptions, optional
         Filtering, rate, solver and flag thresholds.
-    solver : {"exudyn", "newton-euler"}, optional
+    solver : {"exudyn", "exudyn-dynamic", "newton-euler"}, optional
         Overrides ``options.solver``.
     aliases : mapping or path-like, optional
         Column aliases for reading a path (:func:`~zmp_analysis.io.logfile.read_log`).

@@ -190,8 +190,9 @@ def add_analysis_options(p: argparse.ArgumentParser) -> None:
         help="refuse a log with a column of no known unit suffix, or an alias naming no column "
              "(default: dropped and ignored, with a notice on stderr)",
     )
-    p.add_argument("--solver", default="exudyn", choices=("exudyn", "newton-euler"),
-                   help="contact-force solver: the exudyn multibody replay or the Newton-Euler path (default exudyn)")
+    p.add_argument("--solver", default="exudyn", choices=("exudyn", "exudyn-dynamic", "newton-euler"),
+                   help="contact-force solver: exudyn's multibody model solved at each sample (exudyn), the same "
+                        "model integrated in time (exudyn-dynamic) or the Newton-Euler path (default exudyn)")
     p.add_argument(
         "--cutoff-hz", type=cutoff, default=None, metavar="F|auto",
         help="low-pass cutoff before differentiation [Hz], or auto (default): chosen per log by Winter's "
@@ -211,7 +212,7 @@ def add_analysis_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fail-on-flag", action="store_true", help="exit 1 when any flag is raised (default: exit 0)")
     p.add_argument(
         "--replay-jobs", type=positive_int, default=None, metavar="N",
-        help="processes one log's exudyn replay is split over (default: the cores, up to "
+        help="processes one log's exudyn solve is split over (default: the cores, up to "
              f"{MAX_DEFAULT_REPLAY_JOBS}, for single logs; 1 in a batch)",
     )
 

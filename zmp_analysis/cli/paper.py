@@ -20,7 +20,7 @@ def build_parser() -> Parser:
     p.add_argument("--out", required=True, type=Path, metavar="DIR",
                    help="directory for paper.html, paper.json and the figures")
     add_robot_option(p, payload=False)
-    p.add_argument("--solver", default="newton-euler", choices=("newton-euler", "exudyn"),
+    p.add_argument("--solver", default="newton-euler", choices=("newton-euler", "exudyn", "exudyn-dynamic"),
                    help="contact-force solver of the Fig. 18 analysis (default: newton-euler)")
     return p
 

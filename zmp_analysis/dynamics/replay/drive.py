@@ -57,19 +57,22 @@ TRAJECTORY_FIELDS = (
 )
 
 
-def check_trajectory(traj) -> int:
+def check_trajectory(traj, min_samples: int = 2) -> int:
     """Number of samples of ``traj`` after checking what the replay reads.
+
+    ``min_samples`` is 2 for the time integration (it needs a step), 1 for the
+    per-sample inverse dynamics.
 
     Raises
     ------
     ValueError
-        Fewer than 2 samples, a step that is not finite and positive, or a
+        Fewer than ``min_samples`` samples, a step that is not finite and positive, or a
         field of :data:`TRAJECTORY_FIELDS` of the wrong shape or not finite
         (the message names the field and the first bad sample).
     """
     n = int(np.asarray(traj.time_s).size)
-    if n < 2:
-        raise ValueError(f"replay: trajectory needs at least 2 samples, got {n}")
+    if n < min_samples:
+        raise ValueError(f"replay: trajectory needs at least {min_samples} samples, got {n}")
     dt = float(traj.dt_s)
     if not (math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"replay: trajectory dt_s must be finite and > 0, got {traj.dt_s!r}")

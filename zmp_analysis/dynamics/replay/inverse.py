@@ -427,7 +427,7 @@ def inverse_dynamics(traj, robot, pose: str = "auto", progress: Callable[[float]
     """
     if pose not in POSES:
         raise ValueError(f"inverse_dynamics: pose must be one of {', '.join(POSES)}, got {pose!r}")
-    check_trajectory(traj)
+    check_trajectory(traj, min_samples=1)
     info = info if info is not None else {}
     model = InverseModel(robot)
     frozen, reason = (False, "true pose requested") if pose == "true" else frozen_pose_check(robot, traj)

@@ -1,4 +1,10 @@
-"""The replay of one trajectory cut into parts that worker processes replay side by side."""
+"""The replay of one trajectory cut into parts that worker processes replay side by side.
+
+Two methods: ``"dynamic"``, the time-integrated replay (each part after the
+first starts :data:`MID_LOG_WARMUP_STEPS` early and drops those rows), and
+``"inverse"``, the per-sample inverse dynamics (samples are independent, so
+parts need no warm-up).
+"""
 
 from __future__ import annotations
 
@@ -10,11 +16,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from zmp_analysis.dynamics.replay.inverse import inverse_dynamics
 from zmp_analysis.dynamics.replay.run import replay
 from zmp_analysis.dynamics.replay.settings import MID_LOG_WARMUP_STEPS, MIN_SAMPLES_PER_PART, ReplaySettings
 from zmp_analysis.io.files import forking, init_worker, raise_if_interrupted, stop_processes
 
-__all__ = ["ReplayPart", "plan_parts", "replay_parallel"]
+__all__ = ["METHODS", "ReplayPart", "plan_parts", "replay_parallel"]
+
+#: Values of ``method``: the time-integrated replay, the per-sample inverse dynamics.
+METHODS = ("dynamic", "inverse")
 
 #: How often the parent looks at its workers (progress, failures, signals) [s].
 _POLL_S = 0.2
@@ -27,7 +37,7 @@ class ReplayPart:
     Attributes
     ----------
     start : int
-        First sample replayed: ``keep − MID_LOG_WARMUP_STEPS`` (0 for the first part).
+        First sample replayed: ``keep`` less the warm-up (0 for the first part).
     keep : int
         First sample the part returns; the rows before it are its warm-up.
     stop : int
@@ -39,7 +49,7 @@ class ReplayPart:
     stop: int
 
 
-def plan_parts(n_samples: int, jobs: int) -> list[ReplayPart]:
+def plan_parts(n_samples: int, jobs: int, warmup_steps: int = MID_LOG_WARMUP_STEPS) -> list[ReplayPart]:
     """How :func:`replay_parallel` cuts ``n_samples`` samples for ``jobs`` processes.
 
     Parameters
@@ -48,6 +58,10 @@ def plan_parts(n_samples: int, jobs: int) -> list[ReplayPart]:
         Length of the trajectory [samples].
     jobs : int
         Processes asked for (>= 1).
+    warmup_steps : int
+        Samples a part after the first replays before its first kept one
+        (:data:`MID_LOG_WARMUP_STEPS` for the time integration, 0 for the
+        inverse dynamics).
 
     Returns
     -------
@@ -70,7 +84,7 @@ def plan_parts(n_samples: int, jobs: int) -> list[ReplayPart]:
     if jobs == 1:
         return [ReplayPart(0, 0, n)]
     bounds = np.linspace(0, n, jobs + 1).round().astype(int)
-    return [ReplayPart(max(0, int(a) - MID_LOG_WARMUP_STEPS), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    return [ReplayPart(max(0, int(a) - int(warmup_steps)), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 # A worker's inputs, set in the worker process by _init_part_worker from the
@@ -79,9 +93,15 @@ def plan_parts(n_samples: int, jobs: int) -> list[ReplayPart]:
 _worker_inputs: dict = {}
 
 
-def _init_part_worker(parent_pid: int, traj, robot, settings: ReplaySettings, progress) -> None:
+def _init_part_worker(parent_pid: int, traj, robot, settings: ReplaySettings, progress, method: str = "dynamic") -> None:
     init_worker(parent_pid)
-    _worker_inputs.update(traj=traj, robot=robot, settings=settings, progress=progress)
+    _worker_inputs.update(traj=traj, robot=robot, settings=settings, progress=progress, method=method)
+
+
+def _solve_one(traj, robot, settings, method: str, progress=None):
+    if method == "inverse":
+        return inverse_dynamics(traj, robot, progress=progress)
+    return replay(traj, robot, settings, progress=progress)
 
 
 def _replay_part(index: int, part: ReplayPart) -> pd.DataFrame:
@@ -90,7 +110,7 @@ def _replay_part(index: int, part: ReplayPart) -> pd.DataFrame:
     def report(fraction: float) -> None:
         progress[index] = fraction
 
-    out = replay(traj.slice(part.start, part.stop), robot, settings, progress=report)
+    out = _solve_one(traj.slice(part.start, part.stop), robot, settings, _worker_inputs["method"], progress=report)
     return out.iloc[part.keep - part.start :].reset_index(drop=True)
 
 
@@ -113,6 +133,7 @@ def replay_parallel(
     progress=None,
     *,
     start_method: str | None = None,
+    method: str = "dynamic",
 ) -> pd.DataFrame:
     """:func:`~zmp_analysis.dynamics.replay.replay` with the trajectory cut into parts replayed side by side.
 
@@ -136,15 +157,24 @@ def replay_parallel(
         ``multiprocessing`` start method of the workers. Default: ``"fork"``
         where the platform has it (the workers inherit the inputs), else the
         platform's default. The workers get their inputs as arguments either way.
+    method : {"dynamic", "inverse"}
+        The time-integrated replay (parts with a warm-up, as above) or the
+        per-sample inverse dynamics
+        (:func:`~zmp_analysis.dynamics.replay.inverse.inverse_dynamics`; parts
+        without warm-up, ``settings`` unused). Each inverse-dynamics part
+        interpolates over its own roll range, so the parts equal one solve to
+        round-off.
 
     Returns
     -------
     pandas.DataFrame
         As ``replay``.
     """
-    parts = plan_parts(len(traj), jobs)
+    if method not in METHODS:
+        raise ValueError(f"replay_parallel: method must be one of {', '.join(METHODS)}, got {method!r}")
+    parts = plan_parts(len(traj), jobs, MID_LOG_WARMUP_STEPS if method == "dynamic" else 0)
     if len(parts) == 1:
-        return replay(traj, robot, settings, progress=progress)
+        return _solve_one(traj, robot, settings, method, progress=progress)
     settings = settings or ReplaySettings()
     ctx = _context(start_method)
     shared = ctx.Array("d", len(parts), lock=False)
@@ -155,7 +185,7 @@ def replay_parallel(
         max_workers=len(parts),
         mp_context=ctx,
         initializer=_init_part_worker,
-        initargs=(os.getpid(), traj, robot, settings, shared),
+        initargs=(os.getpid(), traj, robot, settings, shared, method),
     )
     try:
         with forking():  # submit() starts the worker processes

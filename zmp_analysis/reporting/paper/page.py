@@ -23,7 +23,7 @@ def build_paper(solver: str = "newton-euler", robot=None, command: str | None = 
 
     Parameters
     ----------
-    solver : {"newton-euler", "exudyn"}
+    solver : {"newton-euler", "exudyn", "exudyn-dynamic"}
         Contact-force solver of the Fig. 18 analysis (default: the fast Newton–Euler path).
     robot : Robot or path, optional
         Robot description of the simulations and the analysis (default: the bundled PR1).
