@@ -31,12 +31,15 @@ Controller (discrete, at ``rate_hz``, the posture input held between samples):
    state exact whatever N). The Riccati equation is solved by
    :func:`control.dlqr` (with the cross term the feedthrough of ``Δa`` to
    ``p`` gives). ``Δa = −K x + Σ f_j r_{k+j}``.
-3. Computed torque: ``τ = J a − hMg θ_mid − d̂`` (θ_mid the predicted mid-period
-   roll), so the roll accelerates as planned whatever the disturbance.
+3. Computed torque: ``τ = J a − hMg θ_mid − d_next`` (θ_mid the predicted
+   mid-period roll, d_next the disturbance expected over the period), so the
+   roll accelerates as planned whatever the disturbance.
 
-The reference is the plan corrected by what the observer sees beyond it:
-``r_j = (d_zmp,plan(t_j) + d̂ − d_plan(t_now))/(Mg)``. With ``preview_s = 0``
-nothing of the plan is used: ``r = d̂/(Mg)`` for all time, a causal controller
+The plan is corrected by what the observer sees beyond it, ``Δ = d̂ − d̄_plan``
+(d̄_plan: the planned plant disturbance through the observer's own filter, so
+Δ carries no filter lag): ``r_j = (d_zmp,plan(t_j) + Δ)/(Mg)`` and
+``d_next = d_plan(t_next) + Δ``. With ``preview_s = 0``
+nothing of the plan is used: ``r = d̂/(Mg)`` for all time and ``d_next = d̂``, a causal controller
 whose lateral acceleration is unknown (the paper's setting). In both cases a
 constant disturbance ends with τ = 0 and the lean θ = −d/(hMg).
 
@@ -237,11 +240,12 @@ class PreviewController:
     def reset(self, d_hat_Nm: float = 0.0) -> None:
         """Start again at rest with a disturbance estimate ``d_hat_Nm`` [N m]."""
         self.d_hat = float(d_hat_Nm)
+        self.d_plan_filtered = None  # the plan through the observer's filter
         self.a_prev = 0.0
         self.last = None  # (θ, θ̇, τ) of the previous step
 
-    def step(self, roll_rad: float, roll_rate_rad_s: float, zmp_plan=None, d_now_Nm: float = 0.0,
-             roll_ref_rad: float = 0.0, roll_rate_ref_rad_s: float = 0.0) -> float:
+    def step(self, roll_rad: float, roll_rate_rad_s: float, zmp_plan=None, d_prev_Nm: float = 0.0,
+             d_next_Nm: float = 0.0, roll_ref_rad: float = 0.0, roll_rate_ref_rad_s: float = 0.0) -> float:
         """The posture input τ [N m] to hold over the next period.
 
         Parameters
@@ -251,26 +255,34 @@ class PreviewController:
         zmp_plan : (N+1,) array, optional
             Planned ``d_zmp`` [N m] at the middle of this and the next N periods
             (None: causal, the plan unknown).
-        d_now_Nm : float
-            Planned plant disturbance ``d`` over the period just ended [N m]
-            (what the observer's estimate is compared with; unused when causal).
+        d_prev_Nm, d_next_Nm : float
+            Planned plant disturbance ``d`` [N m] at the middle of the period
+            just ended and of the coming one (unused when causal). The first
+            goes through the observer's filter, so that the estimate minus the
+            filtered plan is what the plan does not know, without the filter's lag.
         roll_ref_rad, roll_rate_ref_rad_s : float
             A small reference motion added to the state feedback (the paper's dither).
         """
-        T, J, hmg = self.T, self.J, self.hmg
+        T, J, hmg, ell = self.T, self.J, self.hmg, self.ell
         th, om = roll_rad, roll_rate_rad_s
         if self.last is not None:
             th0, om0, tau0 = self.last
             d_meas = J * (om - om0) / T - tau0 - hmg * 0.5 * (th0 + th)
-            self.d_hat += self.ell * (d_meas - self.d_hat)
-        d_hat = self.d_hat
+            self.d_hat += ell * (d_meas - self.d_hat)
         if zmp_plan is None:
-            ff = self.f_total * d_hat / self.mg
+            ff = self.f_total * self.d_hat / self.mg
+            d_next = self.d_hat
         else:
-            ff = (float(np.dot(self.f, zmp_plan)) + self.f_total * (d_hat - d_now_Nm)) / self.mg
+            if self.d_plan_filtered is None:
+                self.d_plan_filtered = self.d_hat
+            else:
+                self.d_plan_filtered += ell * (d_prev_Nm - self.d_plan_filtered)
+            unplanned = self.d_hat - self.d_plan_filtered
+            ff = (float(np.dot(self.f, zmp_plan)) + self.f_total * unplanned) / self.mg
+            d_next = d_next_Nm + unplanned
         e_th, e_om = th - roll_ref_rad, om - roll_rate_ref_rad_s
         a = self.a_prev - (self.k0 * e_th + self.k1 * e_om + self.k2 * self.a_prev) + ff
-        tau = J * a - hmg * (th + 0.5 * T * om + 0.125 * T * T * a) - d_hat
+        tau = J * a - hmg * (th + 0.5 * T * om + 0.125 * T * T * a) - d_next
         self.a_prev = a
         self.last = (th, om, tau)
         return tau

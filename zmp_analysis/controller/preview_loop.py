@@ -83,7 +83,8 @@ def run_preview_loop(params: PreviewParameters, plant, model: ClosedLoop, inputs
     if not causal:
         mid = (np.arange(n_ctrl + n_prev + 1) + 0.5) * T
         _, zmp_plan = plan_disturbances(plan_fn, plant, params.yaw_coupling_kgm2, mid)
-        d_prev, _ = plan_disturbances(plan_fn, plant, params.yaw_coupling_kgm2, t_ctrl - 0.5 * T)
+        d_plant, _ = plan_disturbances(plan_fn, plant, params.yaw_coupling_kgm2,
+                                       np.arange(-1, n_ctrl + 1) * T + 0.5 * T)  # mid-periods from -1
     rate_ref, angle_ref = refs(t_ctrl)
 
     n = n_log_intervals + 1
@@ -97,7 +98,8 @@ def run_preview_loop(params: PreviewParameters, plant, model: ClosedLoop, inputs
         tau = ctrl.step(
             th, om,
             zmp_plan=None if causal else zmp_plan[k:k + n_prev + 1],
-            d_now_Nm=0.0 if causal else float(d_prev[k]),
+            d_prev_Nm=0.0 if causal else float(d_plant[k]),
+            d_next_Nm=0.0 if causal else float(d_plant[k + 1]),
             roll_ref_rad=float(angle_ref[k]), roll_rate_ref_rad_s=float(rate_ref[k]),
         )
         n_log = min(m, n_log_intervals - k_log)
