@@ -50,6 +50,8 @@ OPTION_FIELDS = (
     ("push_ramp", "push_ramp_s"),
     ("turn_speed", "turn_speed_m_s"),
     ("turn_yaw_rate", "turn_yaw_rate_rad_s"),
+    ("preview_s", "preview_s"),
+    ("preview_rate", "preview_rate_hz"),
 )
 """Parsed argument -> :class:`~zmp_analysis.controller.scenarios.SimulationOptions` field
 (``noise`` comes from ``--noise``/``--noise-scale``)."""
@@ -68,7 +70,23 @@ scenario they are refused (exit 2) rather than silently ignored."""
 _CONTROLLER_ONLY = {
     "kc": ("proposed", "--kc"), "w1_hz": ("proposed", "--w1-hz"), "w2_hz": ("proposed", "--w2-hz"),
     "kp": ("conventional", "--kp-Nm-rad"), "kd": ("conventional", "--kd-Nm-s-rad"),
+    "preview_s": ("preview", "--preview-s"), "preview_rate": ("preview", "--preview-rate-hz"),
 }
+
+
+def _add_preview_options(p) -> None:
+    """``--preview-s`` and ``--preview-rate-hz``: the ZMP preview controller."""
+    from zmp_analysis.controller.scenarios import SimulationOptions as O
+
+    p.add_argument(
+        "--preview-s", dest="preview_s", type=nonnegative_float, default=None, metavar="S",
+        help=f"preview controller: how far ahead it reads the planned speed and yaw rate [s] (default "
+             f"{O.preview_s:g}; 0: causal, the lateral acceleration unknown)",
+    )
+    p.add_argument(
+        "--preview-rate-hz", dest="preview_rate", type=positive_float, default=None, metavar="HZ",
+        help=f"preview controller: control rate [Hz], a divisor of --rate-hz (default {O.preview_rate_hz:g})",
+    )
 
 
 def _add_scenario_options(p) -> None:
@@ -166,9 +184,9 @@ def build_parser() -> Parser:
     p.add_argument("--out", required=True, metavar="LOG.csv",
                    help="log file to write (not a directory; an existing file is replaced)")
     add_robot_option(p)
-    p.add_argument("--controller", default="proposed", choices=("proposed", "conventional"),
-                   help="roll controller: the paper's roll-rate compensator or a PD on the roll angle "
-                        "(default proposed)")
+    p.add_argument("--controller", default="proposed", choices=("proposed", "conventional", "preview"),
+                   help="roll controller: the paper's roll-rate compensator, a PD on the roll angle, or ZMP "
+                        "preview control from the scenario's planned speed and yaw rate (default proposed)")
     add_compensator_options(p)
     p.add_argument(
         "--kp-Nm-rad", dest="kp", type=float, default=None, metavar="KP",
@@ -180,6 +198,7 @@ def build_parser() -> Parser:
         help="conventional controller: rate gain Kd [N m s/rad] (default 2 zeta wn J, zeta = 0.7: "
              "225 for the bundled robot)",
     )
+    _add_preview_options(p)
     _add_scenario_options(p)
     _add_friction_options(p)
     _add_run_options(p)
