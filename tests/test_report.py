@@ -77,8 +77,13 @@ def test_report_html_is_self_contained(turning, written):
     text = _pages(page)
     assert "http://" not in text.lower() and "https://" not in text.lower()
     assert "<script" not in text.lower() and "<link" not in text.lower() and "@import" not in text
-    # Every src is an embedded PNG, identical to the file written beside it.
-    srcs = re.findall(r'src="([^"]*)"', text)
+    # Every src is an embedded PNG: each figure identical to the file written beside it, the
+    # pose snapshots (one at least: a flag's instant or the largest |ZMP y|) only embedded.
+    poses = re.findall(r'src="([^"]*)"', text[text.index('id="poses"'):text.index('id="zmp"')])
+    assert len(poses) >= 1
+    for src in poses:
+        assert base64.b64decode(src.split(",", 1)[1], validate=True)[:8] == b"\x89PNG\r\n\x1a\n"
+    srcs = [s for s in re.findall(r'src="([^"]*)"', text) if s not in poses]
     assert len(srcs) == 6
     for src, name in zip(srcs, ("zmp.png", "forces.png", "roll.png", "support.png", "margin.png", "spectrum.png")):
         assert src.startswith("data:image/png;base64,")

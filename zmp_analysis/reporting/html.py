@@ -24,6 +24,7 @@ import jinja2
 from markupsafe import Markup
 
 from zmp_analysis.analysis.events import Events
+from zmp_analysis.reporting.scene import FORCE_SCALE_M_PER_N
 
 __all__ = ["FLAG_COLORS", "VERDICT_CLASSES", "esc", "mm", "num", "render", "render_report"]
 
@@ -112,7 +113,8 @@ def _deg(x, fmt: str = "{:+.2f}") -> str:
 # --- report.html --------------------------------------------------------------
 
 
-def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes]) -> str:
+def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes],
+                  snapshots: list[dict] | None = None) -> str:
     """The page ``report.html`` of one log.
 
     Parameters
@@ -125,6 +127,9 @@ def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes
         The log's ``summary.json`` content.
     figures : dict of str to bytes
         PNG files by key: ``zmp``, ``forces``, ``roll``, ``support``, ``margin`` and optionally ``spectrum``.
+    snapshots : list of dict, optional
+        Pose snapshots (:func:`zmp_analysis.reporting.snapshots.snapshots`):
+        ``time_s``, ``title``, ``png``.
     """
     params = summ["event_parameters"]
     return render(
@@ -138,6 +143,10 @@ def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes
         summary_rows=_summary_rows(summ, events),
         flags=[_flag_row(f) for f in events.flags_by_severity()],
         figures={key: base64.b64encode(data).decode("ascii") for key, data in figures.items()},
+        snapshots=[{"caption": f"{s['title']} at t = {_s(s['time_s'])} s",
+                    "png": base64.b64encode(s["png"]).decode("ascii")} for s in snapshots or ()],
+        streamed=bool(getattr(analysis, "streamed", False)),
+        force_scale=f"{FORCE_SCALE_M_PER_N * 1e3:g} mm",
         cutoff_reason=summ.get("cutoff_reason") or "",
         transients=_transient_table(events, params),
         steady=_steady_table(events),

@@ -33,12 +33,15 @@ from zmp_analysis.analysis.events import Events
 from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.reporting.html import render_report
 
-__all__ = ["MAX_PLOT_POINTS", "REPORT_FILES", "decimate", "PlotRows", "csv_text", "report_name", "safe_name",
-           "write_report"]
+__all__ = ["MAX_PLOT_POINTS", "RECORDING_FILE", "REPORT_FILES", "decimate", "PlotRows", "csv_text", "report_name",
+           "safe_name", "write_report"]
 
 #: Largest number of points drawn per curve; longer signals are reduced by
 #: keeping the minimum and maximum of each bucket, so peaks survive.
 MAX_PLOT_POINTS = 4000
+
+#: The Rerun recording a report directory holds when asked for (``batch --rerun``).
+RECORDING_FILE = "replay.rrd"
 
 #: Files of a complete report directory.
 REPORT_FILES = ("report.html", "summary.json", "timeseries.csv", "zmp.png", "forces.png", "roll.png", "support.png",
@@ -197,7 +200,7 @@ def _write_timeseries(path: Path, analysis, plot: PlotRows | None) -> None:
         os.fsync(fh.fileno())
 
 
-def _fill(directory: Path, analysis, events: Events | None, summ: dict | None) -> None:
+def _fill(directory: Path, analysis, events: Events | None, summ: dict | None, recording: bool = False) -> None:
     """Write every report file into ``directory``, each flushed to disk (``report.html`` last).
 
     ``timeseries.csv`` comes first: a streamed analysis computes its
@@ -206,6 +209,8 @@ def _fill(directory: Path, analysis, events: Events | None, summ: dict | None) -
     """
     # Imported here, not at the top: figures draws its curves through this module's decimate.
     from zmp_analysis.reporting import figures as fig
+    from zmp_analysis.reporting.rerun import write_recording
+    from zmp_analysis.reporting.snapshots import snapshots
 
     streamed = getattr(analysis, "streamed", False)
     plot = PlotRows(analysis.n_samples) if streamed else None
@@ -229,12 +234,16 @@ def _fill(directory: Path, analysis, events: Events | None, summ: dict | None) -
         figures["spectrum"] = fig.fig_spectrum(check, float(events.parameters.get("filtered_threshold_m", 0.005)))
     for key, data in figures.items():
         write_synced(directory / f"{key}.png", data)
+    poses = snapshots(analysis, events)  # none for a streamed analysis: it holds no trajectory
+    if recording and not streamed:
+        write_recording(analysis, events, directory / RECORDING_FILE)
     write_synced(directory / "summary.json", json.dumps(summ, indent=2, allow_nan=False) + "\n")
-    write_synced(directory / "report.html", render_report(analysis, events, summ, figures))
+    write_synced(directory / "report.html", render_report(analysis, events, summ, figures, snapshots=poses))
 
 
 def write_report(
     analysis, events: Events | None, out_dir: Path | str, name: str | None = None, summ: dict | None = None,
+    recording: bool = False,
 ) -> Path:
     """Write the report of one analysed log into ``out_dir/<name>/``.
 
@@ -254,6 +263,10 @@ def write_report(
         Report directory name; default :func:`report_name` (the log's stem).
     summ : dict, optional
         ``build_summary(analysis, events)`` if the caller already has it.
+    recording : bool, default False
+        Also write the Rerun recording :data:`RECORDING_FILE` into the report
+        directory (:func:`zmp_analysis.reporting.rerun.write_recording`; needs
+        rerun-sdk). A streamed analysis holds no trajectory and gets none.
 
     Returns
     -------
@@ -276,5 +289,5 @@ def write_report(
     stem = safe_name(name) if name is not None else report_name(analysis)
     target = out_dir / stem
     with atomic_dir(target) as tmp:
-        _fill(tmp, analysis, events, summ)
+        _fill(tmp, analysis, events, summ, recording)
     return target / "report.html"
