@@ -109,8 +109,9 @@ def render_snapshot(analysis, scene, k: int, title: str) -> bytes:
 
     from zmp_analysis.reporting.figures import new_figure, png
 
-    fig = new_figure(figsize=(5.6, 5.8), dpi=100, layout="constrained")
-    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    # a fixed layout: constrained layout of a 3D axes costs as much as drawing it
+    fig = new_figure(figsize=(5.6, 5.8), dpi=100)
+    ax = fig.add_axes((0.0, 0.1, 1.0, 0.8), projection="3d", computed_zorder=False)
     # drawn in order: the meshes, then the forces, the ZMP and the COM over them
     ax.set_proj_type("ortho")
     polys, colors = [], []
@@ -144,8 +145,8 @@ def render_snapshot(analysis, scene, k: int, title: str) -> bytes:
     ts = analysis.timeseries
     i = int(np.argmin(np.abs(ts["time_s"].to_numpy(float) - scene.time_s[k])))
     row = ts.iloc[i]
-    ax.set_title(f"{title} at t = {scene.time_s[k]:.3f} s\nroll {math.degrees(row['roll_model_rad']):+.2f}°, "
-                 f"ZMP y {row['zmp_y_m'] * 1e3:+.1f} mm, margin {row['margin_m'] * 1e3:.1f} mm", fontsize=10)
+    fig.suptitle(f"{title} at t = {scene.time_s[k]:.3f} s\nroll {math.degrees(row['roll_model_rad']):+.2f}°, "
+                 f"ZMP y {row['zmp_y_m'] * 1e3:+.1f} mm, margin {row['margin_m'] * 1e3:.1f} mm", fontsize=10, y=0.97)
     robot = analysis.robot
     half = 0.5 * robot.track_m + 0.25
     ax.set_xlim(robot.rear_contact_x_m - 0.1, 0.25)
@@ -157,7 +158,7 @@ def render_snapshot(analysis, scene, k: int, title: str) -> bytes:
     ax.set_xticks([])
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    fig.legend(loc="outside lower center", ncol=3, fontsize=8, frameon=False)
+    fig.legend(loc="lower center", ncol=3, fontsize=8, frameon=False)
     return png(fig)
 
 
