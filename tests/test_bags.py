@@ -1,0 +1,248 @@
+"""ROS bags as logs: analysed like the CSV they were recorded from.
+
+The bags are written here, from the bundled logs, with rosbags' writers
+(tests/bag_fixtures.py): an IMU quaternion about x, JointState by joint name,
+Float64 without a header; header stamps equal to the log's time_s. The reference
+is always the CSV analysis of the same log, which never touches the bag code.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from zmp_analysis import AnalysisOptions, analyze
+from zmp_analysis.cli.app import main
+from zmp_analysis.io import LogData, read_log
+from zmp_analysis.io.datasets import log_path
+from zmp_analysis.io.topics import example_topic_map_path, load_topics
+from zmp_analysis.reporting.batch import expand_paths, run_batch
+
+from bag_fixtures import storage_file, write_bag, write_records
+
+TOPICS = example_topic_map_path()
+OPTIONS = AnalysisOptions(solver="newton-euler", cutoff_hz=5.0)
+BAG_NAMES = {"mcap": "turn_mcap", "sqlite3": "turn_sqlite3", "ros1": "turn.bag"}
+
+
+@pytest.fixture(scope="module")
+def turning():
+    return read_log(log_path("turning_default"))
+
+
+def _short(log, seconds=3.0) -> LogData:
+    rows = log.samples[log.samples["time_s"] <= seconds].reset_index(drop=True)
+    return LogData(rows, dict(log.metadata))
+
+
+@pytest.fixture(scope="module")
+def turn_in(turning):
+    """The first 6 s of the turning log: the turn-in and its overshoot flag."""
+    return _short(turning, 6.0)
+
+
+@pytest.fixture(scope="module")
+def bags(turn_in, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("bags")
+    return {kind: write_bag(turn_in, folder / name, kind) for kind, name in BAG_NAMES.items()}
+
+
+def _flags(analysis):
+    return [(f.kind, f.time_s) for f in analysis.events.flags]
+
+
+def _check_same_analysis(bag, reference, flags: int):
+    # The bag holds the CSV's samples: header stamps are time_s in whole nanoseconds
+    # (the CSV's times come back to within 2e-15 s) and the roll goes through a
+    # quaternion and atan2 (1e-17 rad). 1e-9 m is the bound the issue sets; anything
+    # lost on the bag path (a sample, a sign, a joint swapped) moves the ZMP by mm.
+    ts, ref = bag.timeseries, reference.timeseries
+    assert len(ts) == len(ref)
+    for column in ("zmp_y_m", "zmp_x_m", "margin_m"):
+        assert np.max(np.abs(ts[column].to_numpy() - ref[column].to_numpy())) < 1e-9, column
+    # 1e-9 m of ZMP is ~1e-6 N of normal force at these loads
+    assert np.max(np.abs(ts["fz_left_N"].to_numpy() - ref["fz_left_N"].to_numpy())) < 1e-6
+    assert _flags(bag) == _flags(reference) and len(_flags(bag)) == flags
+
+
+@pytest.mark.parametrize("kind", list(BAG_NAMES))
+def test_bag_analyses_to_the_csv_zmp(kind, bags, turn_in):
+    reference = analyze(turn_in, options=OPTIONS)
+    _check_same_analysis(analyze(bags[kind], topics=TOPICS, options=OPTIONS), reference, flags=1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", list(BAG_NAMES))
+def test_whole_turning_bag_analyses_to_the_csv_zmp(kind, turning, tmp_path):
+    # The whole bundled log (12 s, both transients), against the CSV file's own analysis.
+    bag = write_bag(turning, tmp_path / BAG_NAMES[kind], kind)
+    reference = analyze(log_path("turning_default"), options=OPTIONS)
+    _check_same_analysis(analyze(bag, topics=TOPICS, options=OPTIONS), reference, flags=2)
+
+
+def test_bag_columns_equal_the_logs(bags, turn_in):
+    # The grid topic's values are taken as recorded; the others are interpolated at
+    # their own stamps, where linear interpolation returns the sample itself.
+    log = read_log(bags["mcap"], topics=TOPICS)
+    for column in log.samples.columns:
+        diff = np.max(np.abs(log.samples[column].to_numpy() - turn_in.samples[column].to_numpy()))
+        assert diff < (1e-14 if column in ("time_s", "roll_rad") else 1e-300), (column, diff)
+    assert log.name == "turn_mcap"
+    assert log.metadata["recording_format"] == "rosbag2 directory, mcap storage"
+    assert "/imu/data sensor_msgs/msg/Imu 6001 messages, header stamps 0.000000000 s..6.000000000 s" \
+        in log.metadata["topics"]
+    assert "/posture/tau std_msgs/msg/Float64 6001 messages, receive stamps" in log.metadata["topics"]
+    assert log.source_columns["wheel_left_rad_s"] == "/joint_states velocity[wheel_left]"
+
+
+def test_lone_storage_file_reads_as_its_directory(bags):
+    # A .mcap or .db3 outside its rosbag2 directory is the same recording.
+    for kind in ("mcap", "sqlite3"):
+        whole = read_log(bags[kind], topics=TOPICS)
+        lone = read_log(storage_file(bags[kind]), topics=TOPICS)
+        assert lone.samples.equals(whole.samples)
+
+
+@pytest.mark.parametrize("every", [{"imu_every": 5}, {"joints_every": 5}], ids=["imu_200Hz", "joints_200Hz"])
+def test_slow_topic_is_resampled_within_a_millimetre(every, turn_in, tmp_path):
+    # One topic at 200 Hz (every 5th sample), the others at 1 kHz: the grid is the
+    # fast topics' stamps and the slow topic's fields are interpolated linearly
+    # between samples 5 ms apart. Below the 5 Hz cutoff that is off by at most
+    # (pi f dt)^2/2 of a component's amplitude (0.3 %); the issue's bound on the
+    # ZMP is 1 mm. (The joint states carry the strokes the model's roll comes
+    # from, so their rate matters more than the IMU's.)
+    bag = write_bag(turn_in, tmp_path / "slow", "mcap", **every)
+    analysis = analyze(bag, topics=TOPICS, options=OPTIONS)
+    reference = analyze(turn_in, options=OPTIONS)
+    meta = analysis.log.metadata
+    slow = "/imu/data" if "imu_every" in every else "/joint_states"
+    fast = "/joint_states" if "imu_every" in every else "/imu/data"
+    assert f"{slow} sensor_msgs/msg/" in meta["topics"] and " 1201 messages" in meta["topics"]
+    assert meta["resampling"].startswith(f"onto the stamps of {fast} (1000 Hz)")
+    diff = np.abs(analysis.timeseries["zmp_y_m"].to_numpy() - reference.timeseries["zmp_y_m"].to_numpy())
+    print(f"{slow} at 200 Hz: max |zmp_y - csv| = {diff.max():.3g} m")
+    assert 0 < diff.max() < 1e-3  # > 0: interpolated, not copied
+    assert "overshoot" in [k for k, _ in _flags(analysis)]
+
+
+def test_rate_hz_gives_a_uniform_grid(turning, tmp_path):
+    # rate_hz = 500 on a 1 kHz recording: the grid falls on every other sample, where
+    # interpolation returns the recorded values exactly.
+    log = _short(turning)
+    bag = write_bag(log, tmp_path / "b", "mcap")
+    document = {"rate_hz": 500, **{c.column: {"topic": c.topic, "field": c.field}
+                                   for c in load_topics(TOPICS).columns}}
+    read = read_log(bag, topics=document)
+    assert np.allclose(np.diff(read.time_s), 0.002, rtol=0, atol=1e-12)
+    assert len(read) == 1501
+    every_other = log.samples.iloc[::2].reset_index(drop=True)
+    assert np.max(np.abs(read.samples["roll_rad"] - every_other["roll_rad"])) < 1e-15
+    assert read.samples["wheel_left_rad_s"].equals(every_other["wheel_left_rad_s"])
+    assert read.metadata["resampling"].startswith("onto a uniform 500 Hz grid")
+
+
+def test_receive_stamps_and_header_stamps(turning, tmp_path):
+    # The IMU's messages arrive 3 ms after their header stamp. With the header
+    # stamps the log is the recorded one; with stamp = "receive" the roll lags by
+    # those 3 ms (three samples of the 1 kHz log).
+    from bag_fixtures import _typestore, messages
+
+    log = _short(turning)
+    typestore = _typestore("mcap")
+    records = [(t, m, ns + (3_000_000 if t == "/imu/data" else 0), msg)
+               for t, m, ns, msg in messages(log, typestore)]
+    records.sort(key=lambda r: r[2])
+    bag = write_records(records, tmp_path / "late_imu", "mcap", typestore)
+    columns = {c.column: {"topic": c.topic, "field": c.field} for c in load_topics(TOPICS).columns}
+    header = read_log(bag, topics=columns)
+    receive = read_log(bag, topics={"stamp": "receive", **columns})
+    assert np.max(np.abs(header.samples["roll_rad"] - log.samples["roll_rad"])) < 1e-15
+    roll = log.samples["roll_rad"].to_numpy()
+    # receive: the grid spans the overlap (IMU from 3 ms), time_s 0 at the first IMU receive
+    assert np.max(np.abs(receive.samples["roll_rad"].to_numpy() - roll[: len(receive)])) < 1e-15
+    assert receive.samples["wheel_left_rad_s"].to_numpy()[0] == log.samples["wheel_left_rad_s"].to_numpy()[3]
+
+
+def _rotation_quaternion(roll, pitch, yaw):
+    # q = qz(yaw) * qy(pitch) * qx(roll), the ZYX (yaw-pitch-roll) convention of the field names
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cy * cp * sr - sy * sp * cr, cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr,
+            cy * cp * cr + sy * sp * sr)
+
+
+def test_quaternion_fields_give_the_euler_angles(turning, tmp_path):
+    # An IMU turned by known yaw, pitch and roll: .roll, .pitch, .yaw return them
+    # (to round-off), whatever the other two angles are.
+    from bag_fixtures import _typestore, messages
+
+    log = _short(turning, 1.0)
+    typestore = _typestore("mcap")
+    records = messages(log, typestore)
+    n = len(log)
+    angles = {"roll": np.linspace(-0.4, 0.4, n), "pitch": np.linspace(0.3, -0.2, n),
+              "yaw": np.linspace(-3.0, 3.0, n)}
+    i = 0
+    for _t, msgtype, _ns, msg in records:
+        if msgtype == "sensor_msgs/msg/Imu":
+            q = _rotation_quaternion(angles["roll"][i], angles["pitch"][i], angles["yaw"][i])
+            msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = q
+            i += 1
+    bag = write_records(records, tmp_path / "turned", "mcap", typestore)
+    columns = {c.column: {"topic": c.topic, "field": c.field} for c in load_topics(TOPICS).columns}
+    columns["pitch_rad"] = {"topic": "/imu/data", "field": "orientation.pitch"}
+    columns["yaw_rad"] = {"topic": "/imu/data", "field": "orientation.yaw"}
+    read = read_log(bag, topics=columns)
+    for name in ("roll", "pitch", "yaw"):
+        assert np.max(np.abs(read.samples[f"{name}_rad"].to_numpy() - angles[name])) < 1e-12, name
+
+
+def test_cli_run_on_a_bag_shows_its_source_in_the_report(turning, tmp_path, capsys):
+    bag = write_bag(_short(turning), tmp_path / "run1.bag", "ros1")
+    code = main([str(bag), "--topics", str(TOPICS), "--solver", "newton-euler", "--out", str(tmp_path / "out")])
+    assert code == 0, capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "run1" / "summary.json").read_text())
+    meta = summary["metadata"]
+    assert meta["recording"] == str(bag) and meta["recording_format"] == "ROS 1 bag"
+    assert meta["topic_map"] == str(TOPICS)
+    assert "/joint_states sensor_msgs/msg/JointState 3001 messages" in meta["topics"]
+    assert meta["recording_span_s"] == "3.0"
+    html = (tmp_path / "out" / "run1" / "report.html").read_text()
+    assert "recording_format" in html and "/posture/tau std_msgs/msg/Float64 3001 messages" in html
+
+
+def test_batch_over_a_folder_of_bags(turning, tmp_path):
+    # A folder holding a rosbag2 directory, a ROS 1 bag and a CSV: three logs found;
+    # the two bags analysed give the CSV's analysis (to 1e-9 m, as above).
+    log = _short(turning)
+    folder = tmp_path / "day"
+    folder.mkdir()
+    write_bag(log, folder / "morning", "sqlite3")
+    write_bag(log, folder / "noon.bag", "ros1")
+    from zmp_analysis.io import write_log
+
+    write_log(log, folder / "evening.csv")
+    (folder / "notes.txt").write_text("not a log")
+    assert sorted(p.name for p in expand_paths(folder)) == ["evening.csv", "morning", "noon.bag"]
+    assert [p.name for p in expand_paths(str(folder / "m*"))] == ["morning"]
+    result = run_batch([folder / "morning", folder / "noon.bag"], tmp_path / "out", options=OPTIONS,
+                       topics=TOPICS, progress=False)
+    assert result.n_ok == 2, result.describe()
+    reference = analyze(log, options=OPTIONS).timeseries["zmp_y_m"]
+    for o in result.outcomes:
+        assert abs(o.summary["zmp_y_m"]["max"] - reference.max()) < 1e-9
+        assert abs(o.summary["zmp_y_m"]["min"] - reference.min()) < 1e-9
+
+
+def test_convert_bag_to_csv_reads_back_exactly(turning, tmp_path, capsys):
+    bag = write_bag(_short(turning), tmp_path / "rec", "mcap")
+    out = tmp_path / "rec.csv"
+    assert main(["convert", str(bag), "--topics", str(TOPICS), "--out", str(out)]) == 0
+    direct = read_log(bag, topics=TOPICS)
+    back = read_log(out)
+    assert back.samples.equals(direct.samples)
+    assert back.metadata == direct.metadata
