@@ -156,8 +156,12 @@ class InverseModel:
     ----------
     n_ode2 : int
         Number of ODE2 coordinates (7 per body).
+    builder : ModelBuilder
+        The builder, with the exudyn indices of the bodies, joints, drives and contacts.
     active : (n_ode2,) int
         AE indices of the constrained axes, the columns of the square system.
+    free : (k,) int
+        AE indices of the free axes (λ = 0).
     outputs : dict of str to list of int
         AE indices of each joint's multipliers, by the names of
         :mod:`~zmp_analysis.dynamics.replay.results`' sensors.
@@ -179,6 +183,7 @@ class InverseModel:
         builder.add_axle_lateral(0.5 * (self.geo.hubs_m["left"] + self.geo.hubs_m["right"]), self.geo.wheel_radius_m)
         builder.add_rear(np.array([self.geo.rear_contact_x_m, 0.0, 0.0]))
         mbs.Assemble()
+        self.builder = builder
         sd = mbs.systemData
         self.n_ode2 = int(sd.ODE2Size())
         n_ae = int(sd.AEsize())
@@ -195,7 +200,7 @@ class InverseModel:
         self.active = np.asarray([i for i in range(n_ae) if i not in set(free)], int)
         if self.active.size != self.n_ode2:
             raise SolverError(f"exudyn inverse dynamics: {self.active.size} constraints for {self.n_ode2} coordinates")
-        self._free = np.asarray(free, int)
+        self.free = np.asarray(free, int)
         ae = sd.GetObjectLTGAE
         self.outputs = {
             "force_left": list(ae(builder.contacts["left"])),
@@ -210,6 +215,12 @@ class InverseModel:
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.solver.InitializeSolver(mbs, ReplaySettings().simulation_settings(1, 1e-3))
         self._current = exu.ConfigurationType.Current
+
+    def coordinates(self, traj, frozen: bool):
+        """Every body's states and the (n, n_ode2) coordinates, velocities, accelerations (exudyn's order) of ``traj``."""
+        states = body_states(traj, self.reference_m, self.geo.hubs_m, frozen=frozen)
+        q, q_t, q_tt = (self.system_coordinates(x) for x in node_coordinates(states, BODIES, self.reference_m))
+        return states, q, q_t, q_tt
 
     def system_coordinates(self, q_bodies: np.ndarray) -> np.ndarray:
         """(n, n_ode2) coordinates in BODIES order rearranged to exudyn's ODE2 order."""
@@ -241,7 +252,7 @@ class InverseModel:
         solver.ComputeJacobianODE2RHS(mbs, 0.0, 0.0, 0.0)
         solver.ComputeJacobianAE(mbs, 1.0, 0.0, 1.0, False)
         block = solver.GetSystemJacobian()[:n, n:]
-        if self._free.size and np.any(block[:, self._free]):
+        if self.free.size and np.any(block[:, self.free]):
             raise SolverError("exudyn inverse dynamics: a free joint axis has a non-zero Jacobian column")
         return mass, rhs, block[:, self.active]
 
@@ -263,9 +274,67 @@ class InverseModel:
 
     def multipliers(self, lam_active: np.ndarray) -> np.ndarray:
         """(n, n_ae) multipliers with zeros on the free axes."""
-        out = np.zeros((lam_active.shape[0], self.active.size + self._free.size))
+        out = np.zeros((lam_active.shape[0], self.active.size + self.free.size))
         out[:, self.active] = lam_active
         return out
+
+    def solve_exact(self, q_sys, q_t_sys, q_tt_sys, progress=None) -> np.ndarray:
+        """All multipliers (n, n_ae) at every sample, M, f and C evaluated at each (rows in exudyn's ODE2 order).
+
+        Raises
+        ------
+        SolverError
+            A singular constraint Jacobian (the message names the samples).
+        """
+        n = q_sys.shape[0]
+        lam = np.empty((n, self.n_ode2))
+        for a in range(0, n, _BLOCK):
+            b = min(n, a + _BLOCK)
+            mats = np.empty((b - a, self.n_ode2, self.n_ode2))
+            rhs = np.empty((b - a, self.n_ode2))
+            for k in range(a, b):
+                mass, f, c_t = self.mass_rhs_jacobian(q_sys[k], q_t_sys[k])
+                mats[k - a] = c_t
+                rhs[k - a] = f - mass @ q_tt_sys[k]
+            try:
+                lam[a:b] = np.linalg.solve(mats, rhs[:, :, None])[:, :, 0]
+            except np.linalg.LinAlgError as exc:
+                raise SolverError(
+                    f"exudyn inverse dynamics: singular constraint Jacobian in samples {a}..{b - 1} ({exc})"
+                ) from None
+            if progress is not None:
+                progress(b / n)
+        return self.multipliers(lam)
+
+    def sensor_data(self, lam: np.ndarray, states: dict) -> dict:
+        """The stored-sensor data :func:`forces_from_sensors` reads, from the multipliers and the states.
+
+        Each entry as a sensor of the time-integrated replay stores it (a
+        zero time column first): the joints' outputs as exudyn defines them
+        from λ, the contact points and the upper body's rotation from the states.
+        """
+        n = lam.shape[0]
+        col = np.zeros((n, 1))
+        o = self.outputs
+        data = {
+            # Rolling disc ForceLocal = −λ; spherical joint Force = λ; connector Force = λ;
+            # prismatic joint ForceLocal = (0, λ0, λ1).
+            "force_left": np.hstack([col, -lam[:, o["force_left"]]]),
+            "force_right": np.hstack([col, -lam[:, o["force_right"]]]),
+            "force_axle": np.hstack([col, -lam[:, o["force_axle"]]]),
+            "force_rear": np.hstack([col, lam[:, o["force_rear"]]]),
+            "stroke_left": np.hstack([col, lam[:, o["stroke_left"]]]),
+            "stroke_right": np.hstack([col, lam[:, o["stroke_right"]]]),
+            "screw_left": np.hstack([col, col, lam[:, o["screw_left"]]]),
+            "screw_right": np.hstack([col, col, lam[:, o["screw_right"]]]),
+        }
+        upper = states["upper"]
+        data["upper_rotation"] = np.hstack([col, upper.R.reshape(n, 9)])
+        rear_local = np.array([self.geo.rear_contact_x_m, 0.0, 0.0]) - self.reference_m["upper"]
+        data["contact_rear"] = np.hstack([col, upper.p_m + np.einsum("nij,j->ni", upper.R, rear_local)])
+        for side, p in wheel_contact_points(states, self.geo.wheel_radius_m).items():
+            data[f"contact_{side}"] = np.hstack([col, p])
+        return data
 
 
 class _Pose(SimpleNamespace):
@@ -323,9 +392,7 @@ class _RollOperator:
     @staticmethod
     def _operator(model: InverseModel, rows: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """``[inv(Cᵀ)[rows], −inv(Cᵀ)[rows] M]`` at each roll of ``theta``, exudyn's M and C of the frozen pose."""
-        pose = _pose_of_roll(theta, model.geo.track_m)
-        states = body_states(pose, model.reference_m, model.geo.hubs_m, frozen=True)
-        q, q_t, _ = (model.system_coordinates(x) for x in node_coordinates(states, BODIES, model.reference_m))
+        _states, q, q_t, _q_tt = model.coordinates(_pose_of_roll(theta, model.geo.track_m), frozen=True)
         out = []
         for k in range(theta.size):
             mass, _rhs, c_t = model.mass_rhs_jacobian(q[k], q_t[k])
@@ -344,53 +411,6 @@ class _RollOperator:
         deg, m, width = self.coefficients.shape
         y = np.concatenate([rhs, acc], axis=1) @ self.coefficients.reshape(deg * m, width).T
         return np.einsum("nj,njm->nm", basis, y.reshape(-1, deg, m))
-
-
-def _solve_exact(model: InverseModel, q_sys, q_t_sys, q_tt_sys, progress=None) -> np.ndarray:
-    """λ of the active axes at every sample, M, f and C evaluated at each (n, n_ode2)."""
-    n = q_sys.shape[0]
-    lam = np.empty((n, model.n_ode2))
-    for a in range(0, n, _BLOCK):
-        b = min(n, a + _BLOCK)
-        mats = np.empty((b - a, model.n_ode2, model.n_ode2))
-        rhs = np.empty((b - a, model.n_ode2))
-        for k in range(a, b):
-            mass, f, c_t = model.mass_rhs_jacobian(q_sys[k], q_t_sys[k])
-            mats[k - a] = c_t
-            rhs[k - a] = f - mass @ q_tt_sys[k]
-        try:
-            lam[a:b] = np.linalg.solve(mats, rhs[:, :, None])[:, :, 0]
-        except np.linalg.LinAlgError as exc:
-            raise SolverError(f"exudyn inverse dynamics: singular constraint Jacobian in samples {a}..{b - 1} ({exc})") from None
-        if progress is not None:
-            progress(b / n)
-    return lam
-
-
-def _sensor_like(model: InverseModel, lam: np.ndarray, states: dict, time_s: np.ndarray) -> dict:
-    """The stored-sensor data :func:`forces_from_sensors` reads, from the multipliers and the states."""
-    n = lam.shape[0]
-    col = np.zeros((n, 1))
-    o = model.outputs
-    data = {
-        # Rolling disc ForceLocal = −λ; spherical joint Force = λ; connector Force = λ;
-        # prismatic joint ForceLocal = (0, λ0, λ1).
-        "force_left": np.hstack([col, -lam[:, o["force_left"]]]),
-        "force_right": np.hstack([col, -lam[:, o["force_right"]]]),
-        "force_axle": np.hstack([col, -lam[:, o["force_axle"]]]),
-        "force_rear": np.hstack([col, lam[:, o["force_rear"]]]),
-        "stroke_left": np.hstack([col, lam[:, o["stroke_left"]]]),
-        "stroke_right": np.hstack([col, lam[:, o["stroke_right"]]]),
-        "screw_left": np.hstack([col, col, lam[:, o["screw_left"]]]),
-        "screw_right": np.hstack([col, col, lam[:, o["screw_right"]]]),
-    }
-    upper = states["upper"]
-    data["upper_rotation"] = np.hstack([col, upper.R.reshape(n, 9)])
-    rear_local = np.array([model.geo.rear_contact_x_m, 0.0, 0.0]) - model.reference_m["upper"]
-    data["contact_rear"] = np.hstack([col, upper.p_m + np.einsum("nij,j->ni", upper.R, rear_local)])
-    for side, p in wheel_contact_points(states, model.geo.wheel_radius_m).items():
-        data[f"contact_{side}"] = np.hstack([col, p])
-    return data
 
 
 def inverse_dynamics(traj, robot, pose: str = "auto", progress: Callable[[float], object] | None = None,
@@ -431,8 +451,7 @@ def inverse_dynamics(traj, robot, pose: str = "auto", progress: Callable[[float]
     info = info if info is not None else {}
     model = InverseModel(robot)
     frozen, reason = (False, "true pose requested") if pose == "true" else frozen_pose_check(robot, traj)
-    states = body_states(traj, model.reference_m, model.geo.hubs_m, frozen=frozen)
-    q, q_t, q_tt = (model.system_coordinates(x) for x in node_coordinates(states, BODIES, model.reference_m))
+    states, q, q_t, q_tt = model.coordinates(traj, frozen)
     time_s = np.asarray(traj.time_s, float)
     degree = 0
     if frozen:
@@ -440,11 +459,11 @@ def inverse_dynamics(traj, robot, pose: str = "auto", progress: Callable[[float]
         degree = info.get("degree", 0)
         if lam is None:
             reason = info["reason"]
-            lam = model.multipliers(_solve_exact(model, q, q_t, q_tt, progress))
+            lam = model.solve_exact(q, q_t, q_tt, progress)
     else:
-        lam = model.multipliers(_solve_exact(model, q, q_t, q_tt, progress))
+        lam = model.solve_exact(q, q_t, q_tt, progress)
     info.update(pose="frozen" if frozen else "true", reason=reason, degree=degree)
-    out = forces_from_sensors(_sensor_like(model, lam, states, time_s), time_s, model.geo.track_m)
+    out = forces_from_sensors(model.sensor_data(lam, states), time_s, model.geo.track_m)
     if progress is not None:
         progress(1.0)
     return out
@@ -468,12 +487,12 @@ def _solve_frozen(model: InverseModel, theta, q, q_t, q_tt, progress, info: dict
     lam_out = operator.apply(theta, rhs, q_tt)
     # Check against the exact solve at the extreme and the middle roll.
     picks = sorted({int(np.argmin(theta)), int(np.argmax(theta)), int(np.argsort(theta)[theta.size // 2])})
-    exact = _solve_exact(model, q[picks], q_t[picks], q_tt[picks])[:, rows]
+    exact = model.solve_exact(q[picks], q_t[picks], q_tt[picks])[:, rows_ae]
     err = float(np.max(np.abs(exact - lam_out[picks])))
     if not err <= _CHECK_TOLERANCE_N:
         info["reason"] = f"roll interpolant off by {err:.2g} N at a checked sample; frozen pose solved sample by sample"
         info["degree"] = 0
         return None
-    lam = np.zeros((theta.size, model.active.size + model._free.size))
+    lam = np.zeros((theta.size, model.active.size + model.free.size))
     lam[:, rows_ae] = lam_out
     return lam
