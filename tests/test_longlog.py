@@ -32,7 +32,9 @@ ROOT = Path(__file__).resolve().parents[1]
 TURNING = ROOT / "logs" / "turning_default.csv"
 DATA = ROOT / "tests" / "data"
 NE = pipeline.AnalysisOptions(solver="newton-euler")
-EXUDYN = pipeline.AnalysisOptions(solver="exudyn")
+# The time-integrated replay: its chunks start with a warm-up (exudyn's inverse
+# dynamics, the default, is pointwise: tests/test_inverse_dynamics.py).
+EXUDYN = pipeline.AnalysisOptions(solver="exudyn-dynamic")
 
 # Chunked against one-chunk Newton–Euler. What is left after the overlap is the
 # zero-phase filter's round-off: a chunk's filter states and the whole log's
@@ -432,7 +434,7 @@ def _check_exudyn_chunks(log, robot, chunk_samples, replay_jobs=1):
     full = pipeline.analyze(log, robot=robot, options=EXUDYN).timeseries
     ne = pipeline.analyze(log, robot=robot, options=NE).timeseries
     before = _live_replay_closures()
-    options = pipeline.AnalysisOptions(solver="exudyn", replay_jobs=replay_jobs)
+    options = pipeline.AnalysisOptions(solver="exudyn-dynamic", replay_jobs=replay_jobs)
     ts = _streamed_timeseries(pipeline.analyze(log, robot=robot, options=options, chunk_samples=chunk_samples))
     # No chunk's model stays alive (a replay model that is not released keeps
     # its drive and stored results: memory growing with the log).

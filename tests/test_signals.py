@@ -194,7 +194,7 @@ def test_interrupt_during_a_parallel_replay(long_log, tmp_path, signum, group, s
     # single run during its 2-process exudyn replay leaves a replay worker
     # alive 5 s later, prints a worker traceback, or leaves a report behind.
     out = tmp_path / "out"
-    run = _Run([str(long_log), "--solver", "exudyn", "--replay-jobs", "2", "--out", str(out)])
+    run = _Run([str(long_log), "--solver", "exudyn-dynamic", "--replay-jobs", "2", "--out", str(out)])
     try:
         run.watch(at_least_s=0.0, children=2)
         main_s, all_s, err = run.signal_and_wait(signum, group=group, within_s=5.0)
