@@ -12,6 +12,7 @@ from zmp_analysis.cli.common import (
     EXIT_OK,
     MAX_DEFAULT_REPLAY_JOBS,
     Parser,
+    UsageError,
     add_analysis_options,
     analysis_options,
     check_out_dir,
@@ -44,6 +45,11 @@ def build_parser() -> Parser:
         "--chunk-samples", type=positive_int, default=None, metavar="N",
         help="analyse in chunks of N samples in bounded memory (default: automatically for a "
              "log longer than zmp_analysis.analysis.chunks.LONG_LOG_SAMPLES rows)",
+    )
+    p.add_argument(
+        "--rerun", default=None, metavar="FILE.rrd",
+        help="also write the log's 3D replay as a Rerun recording (one LOG; needs the viz extra; "
+             "default: none)",
     )
     return p
 
@@ -80,6 +86,29 @@ def _print_result(analysis, events, report_dir) -> None:
         print(f"  {flag.kind} at {flag.time_s:.3f} s: {flag.message}")
 
 
+def _check_rerun(args) -> None:
+    """``--rerun FILE``: one log, a file name, rerun-sdk installed; checked before any log is read."""
+    from zmp_analysis.reporting.rerun import require_rerun
+
+    if len(args.logs) != 1:
+        raise UsageError(f"zmp-analyze: --rerun FILE takes one LOG, got {len(args.logs)} "
+                         f"(zmp-analyze batch --rerun writes one recording per log)")
+    if args.rerun.endswith(("/", os.sep)) or Path(args.rerun).is_dir():
+        raise UsageError(f"zmp-analyze: --rerun {args.rerun} names a directory; give the .rrd file to write")
+    require_rerun()
+
+
+def _write_recording(analysis, events, path: Path) -> Path | None:
+    """Write ``--rerun``'s recording; None (with a notice) for a streamed analysis."""
+    from zmp_analysis.reporting.rerun import write_recording
+
+    if analysis.streamed:
+        print(f"zmp-analyze: {analysis.name}: no Rerun recording: a log analysed in chunks holds no trajectory",
+              file=sys.stderr)
+        return None
+    return write_recording(analysis, events, path)
+
+
 def run(argv) -> int:
     """Run the command on ``argv`` (the arguments after ``zmp-analyze``); returns the exit code.
 
@@ -94,6 +123,8 @@ def run(argv) -> int:
     from zmp_analysis.analysis.pipeline import analyze
     from zmp_analysis.reporting.report import write_report
 
+    if args.rerun is not None:
+        _check_rerun(args)
     options = analysis_options(args, default_replay_jobs=max(1, min(os.cpu_count() or 1, MAX_DEFAULT_REPLAY_JOBS)))
     check_out_dir(args.out)
     reading = read_options(args)
@@ -115,6 +146,7 @@ def run(argv) -> int:
                                progress=progress, **reading)
             report_dir = write_report(analysis, None, args.out, name=name)
             events = analysis.events
+            recording = None if args.rerun is None else _write_recording(analysis, events, Path(args.rerun))
         except (ZmpError, ValueError, OSError) as exc:
             print(f"zmp-analyze: {one_line(exc)}", file=sys.stderr)
             status = exit_code_for(exc)
@@ -123,6 +155,8 @@ def run(argv) -> int:
             if bar is not None:
                 bar.close()
         _print_result(analysis, events, report_dir)
+        if recording is not None:
+            print(f"  Rerun recording -> {recording}")
         if args.fail_on_flag and events.flags and status == EXIT_OK:
             status = EXIT_FAILED
     return status
