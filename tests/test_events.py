@@ -395,12 +395,13 @@ def test_unknown_option_and_wrong_options_type_raise():
 
 
 def test_event_parameters_are_the_documented_ones():
-    # summary.json's event_parameters: the fourteen names the output documents,
+    # summary.json's event_parameters: the fifteen names the output documents,
     # in this order (the turn-kind tolerance straight_tol_m_s2 is not among them).
     assert list(find_events(_turn_timeseries()).parameters) == [
         "overshoot_threshold_m", "margin_threshold_m", "demand_rate_tol_m_s3", "demand_level_tol_m_s2",
         "min_steady_s", "settle_s", "smooth_s", "merge_gap_s", "settling_threshold", "rise_time_limits",
         "min_roll_step_rad", "steady_band_m", "roll_residual_threshold_rad", "filtered_threshold_m",
+        "disturbance_roll_rate_rad_s",
     ]
 
 

@@ -50,6 +50,7 @@ from zmp_analysis.analysis.windows import (
     merge_close_runs,
     steady_stretches,
     steady_window,
+    split_at_disturbances,
     tile,
     transient,
     true_runs,
@@ -124,8 +125,8 @@ class EventOptions:
         Half-width of the band a steady window's ZMP y should stay in [m]:
         the paper's steady band of ±0.01 m. Leaving it raises a
         ``steady_band`` flag (a steady offset, as with a controller that holds
-        θ = 0 in a turn, or the response to a push while the turning demand is
-        constant).
+        θ = 0 in a turn, or the ZMP held off-centre by a constant push once the
+        roll is still again).
     roll_residual_threshold_rad : float, default 0.01
         Difference between the roll given by the logged strokes and the
         logged roll angle that raises a ``roll_residual`` flag [rad]. It tilts
@@ -136,6 +137,12 @@ class EventOptions:
         ZMP movement of the roll content the low-pass filter removed that
         raises a ``filtered_content`` flag [m]: half the paper's steady band,
         so what the report cannot show is smaller than what it judges.
+    disturbance_roll_rate_rad_s : float, default 0.02
+        Roll rate (moving-averaged over ``smooth_s``) inside a steady window
+        that makes a ``disturbance`` transient [rad/s]: held for
+        ``settle_s``, it would tilt the COM (h ≈ 0.5 m) by the steady band of
+        0.01 m. The steady windows of the bundled turns stay below 0.002 rad/s;
+        a 20 N push reaches 0.08 rad/s. ``inf`` turns the test off.
     straight_tol_m_s2 : float, default 0.02
         |v·ω| below which the robot counts as running straight [m/s^2]; only
         tells a reversal of the turn from a turn-in or turn-out (wheel-encoder
@@ -164,6 +171,7 @@ class EventOptions:
     steady_band_m: float = 0.01
     roll_residual_threshold_rad: float = 0.01
     filtered_threshold_m: float = 0.005
+    disturbance_roll_rate_rad_s: float = 0.02
     straight_tol_m_s2: float = 0.02
 
     #: Fields that must be finite and >= 0.
@@ -176,6 +184,9 @@ class EventOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"find_events: {name} must be finite and >= 0, got {value!r}")
+        if not self.disturbance_roll_rate_rad_s > 0:
+            raise ValueError("find_events: disturbance_roll_rate_rad_s must be > 0 (inf: off), "
+                             f"got {self.disturbance_roll_rate_rad_s!r}")
 
     #: Fields an analysis's options supply when :func:`find_events` is not given them.
     FROM_ANALYSIS = ("overshoot_threshold_m", "margin_threshold_m", "filtered_threshold_m")
@@ -206,6 +217,7 @@ class EventOptions:
             "steady_band_m": float(self.steady_band_m),
             "roll_residual_threshold_rad": float(self.roll_residual_threshold_rad),
             "filtered_threshold_m": float(self.filtered_threshold_m),
+            "disturbance_roll_rate_rad_s": float(self.disturbance_roll_rate_rad_s),
         }
 
 
@@ -400,8 +412,12 @@ def find_events(analysis_or_timeseries, options: EventOptions | None = None, **o
     opts = _resolve_options(analysis, options, overrides)
     sig = EventSignals.from_timeseries(ts)
     windows, trans_ranges = tile(sig.t, steady_stretches(sig, opts), opts.settle_s)
+    windows, pushed = split_at_disturbances(sig, windows, opts)
     steady = [steady_window(ts, sig, *window) for window in windows]
-    transients = [transient(sig, windows, steady, rows, opts) for rows in trans_ranges]
+    transients = sorted(
+        [transient(sig, windows, steady, rows, opts) for rows in trans_ranges]
+        + [replace(transient(sig, windows, steady, rows, opts), kind="disturbance") for rows in pushed],
+        key=lambda tr: tr.start_s)
     flags = [
         *_overshoot_flags(transients, opts),
         *_steady_band_flags(sig, windows, steady, opts),

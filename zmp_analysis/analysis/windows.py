@@ -11,8 +11,11 @@ independent of the ZMP it is used to judge. The steps, in order:
 2. :func:`tile` turns them into steady windows starting ``settle_s`` after the
    preceding demand change, with transients in between: together they tile
    the log;
-3. :func:`steady_window` gives each window's statistics (the steady band);
-4. :func:`transient` gives each transient's band (the adjacent steady
+3. :func:`split_at_disturbances` carves a ``disturbance`` transient out of a
+   steady window wherever the roll moves although the demand is constant (a
+   push): from the roll rate of the model, not from the ZMP it is judged by;
+4. :func:`steady_window` gives each window's statistics (the steady band);
+5. :func:`transient` gives each transient's band (the adjacent steady
    windows' range of ``zmp_y``), its ZMP peak and overshoot beyond the band,
    and the roll's step-response metrics (:mod:`zmp_analysis.analysis.steps`).
 
@@ -42,6 +45,7 @@ __all__ = [
     "merge_close_runs",
     "steady_stretches",
     "tile",
+    "split_at_disturbances",
     "steady_window",
     "transient",
 ]
@@ -97,10 +101,13 @@ class Transient:
 
     Attributes
     ----------
-    kind : {"turn-in", "turn-out", "reversal", "change"}
+    kind : {"turn-in", "turn-out", "reversal", "change", "disturbance"}
         ``turn-in`` when |v·ω| grows, ``turn-out`` when it shrinks,
         ``reversal`` when it changes sign, ``change`` at the log's edges
-        (no steady window on one side) or when |v·ω| ends where it started.
+        (no steady window on one side) or when |v·ω| ends where it started;
+        ``disturbance`` when the demand stayed constant but the roll moved
+        (:func:`split_at_disturbances`): there ``demand_end_s`` is the time
+        the roll motion fell back below the threshold.
     start_s : float
         Time the demand starts to change [s].
     demand_end_s : float
@@ -314,6 +321,78 @@ def tile(t: np.ndarray, stretches: list[tuple[int, int]], settle_s: float):
     if prev_stop < n:
         transients.append((prev_stop, n, n))
     return windows, transients
+
+
+def _roll_rate(sig: EventSignals, opts: EventOptions) -> np.ndarray:
+    """|dθ/dt| of the model's roll, moving-averaged over ``smooth_s`` [rad/s]."""
+    rate = np.abs(np.gradient(sig.roll, sig.t))
+    k = int(round(opts.smooth_s / sig.dt)) if sig.dt > 0 else 0
+    return uniform_filter1d(rate, size=k, mode="nearest") if k > 1 else rate
+
+
+def split_at_disturbances(sig: EventSignals, windows: list[tuple[int, int, int]], opts: EventOptions):
+    """Steady windows with the stretches in which the roll moved taken out as ``disturbance`` transients.
+
+    Inside a steady window the demand, and so the lean the controller aims
+    for, is constant: a roll rate above ``disturbance_roll_rate_rad_s``
+    (moving-averaged over ``smooth_s``) is a response to something else, such
+    as a push. Each such episode (episodes closer than ``settle_s`` joined)
+    becomes a transient from the last quiet sample before it (rate below a
+    tenth of the threshold, at most ``settle_s`` earlier) to ``settle_s``
+    after the motion ends. What is left of the window stays steady if it
+    lasts ``min_steady_s``; a shorter rest joins the disturbance.
+
+    Parameters
+    ----------
+    sig : EventSignals
+        The roll ``sig.roll`` over ``sig.t``.
+    windows : list of (start, stop, demand_start)
+        Steady windows from :func:`tile`.
+    opts : EventOptions
+        ``disturbance_roll_rate_rad_s``, ``smooth_s``, ``settle_s`` and
+        ``min_steady_s`` are read.
+
+    Returns
+    -------
+    windows : list of (start, stop, demand_start)
+        The steady windows left, in order.
+    disturbances : list of (start, motion_end, stop)
+        Index ranges of the disturbance transients and the row where the roll
+        motion ended.
+    """
+    threshold = opts.disturbance_roll_rate_rad_s
+    if not math.isfinite(threshold) or not windows:
+        return windows, []
+    t = sig.t
+    rate = _roll_rate(sig, opts)
+    min_len = opts.min_steady_s - 0.5 * sig.dt
+    kept: list[tuple[int, int, int]] = []
+    found: list[list[int]] = []
+    for start, stop, demand_start in windows:
+        runs = merge_close_runs([(start + i, start + j) for i, j in true_runs(rate[start:stop] > threshold)],
+                                t, opts.settle_s)
+        cursor, level_start = start, demand_start
+        for i, j in runs:
+            onset = i
+            floor = int(np.searchsorted(t, t[i] - opts.settle_s))
+            while onset > max(cursor, floor) and rate[onset - 1] > 0.1 * threshold:
+                onset -= 1
+            end = min(stop, int(np.searchsorted(t, t[j - 1] + opts.settle_s - 1e-9 * max(1.0, abs(t[j - 1])))))
+            if onset > cursor and t[onset - 1] - t[cursor] >= min_len:
+                kept.append((cursor, onset, level_start))
+            elif found and found[-1][2] == cursor:
+                onset = found[-1][0]  # too short to be steady: one disturbance with the previous one
+                found.pop()
+            else:
+                onset = cursor
+            found.append([onset, j, end])
+            cursor = level_start = end
+        if cursor < stop:
+            if not runs or t[stop - 1] - t[cursor] >= min_len:
+                kept.append((cursor, stop, level_start))
+            elif found and found[-1][2] == cursor:
+                found[-1][2] = stop
+    return kept, [(a, b, c) for a, b, c in found if c > a]
 
 
 def _mean_of(ts: pd.DataFrame, name: str, rows: slice) -> float:
