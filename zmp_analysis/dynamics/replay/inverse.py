@@ -42,6 +42,7 @@ M, f and C evaluated there.
 from __future__ import annotations
 
 import math
+import time
 from types import SimpleNamespace
 from typing import Callable
 
@@ -187,12 +188,9 @@ class InverseModel:
         sd = mbs.systemData
         self.n_ode2 = int(sd.ODE2Size())
         n_ae = int(sd.AEsize())
-        # Node coordinates in BODIES order -> system ODE2 order.
-        order = []
-        for name in BODIES:
-            node = mbs.GetObject(builder.bodies[name])["nodeNumber"]
-            order.extend(sd.GetNodeLTGODE2(int(node)))
-        self._order = np.asarray(order, int)
+        # Each body's node: its 7 columns in exudyn's ODE2 order.
+        self._columns = [list(sd.GetNodeLTGODE2(int(mbs.GetObject(builder.bodies[name])["nodeNumber"])))
+                         for name in BODIES]
         free = []
         for obj in builder.contacts.values():
             axes = mbs.GetObjectParameter(obj, "constrainedAxes")
@@ -219,14 +217,8 @@ class InverseModel:
     def coordinates(self, traj, frozen: bool):
         """Every body's states and the (n, n_ode2) coordinates, velocities, accelerations (exudyn's order) of ``traj``."""
         states = body_states(traj, self.reference_m, self.geo.hubs_m, frozen=frozen)
-        q, q_t, q_tt = (self.system_coordinates(x) for x in node_coordinates(states, BODIES, self.reference_m))
+        q, q_t, q_tt = node_coordinates(states, BODIES, self.reference_m, self._columns)
         return states, q, q_t, q_tt
-
-    def system_coordinates(self, q_bodies: np.ndarray) -> np.ndarray:
-        """(n, n_ode2) coordinates in BODIES order rearranged to exudyn's ODE2 order."""
-        out = np.empty_like(q_bodies)
-        out[:, self._order] = q_bodies
-        return out
 
     def set_state(self, q, q_t) -> None:
         """Write one sample's coordinates and velocities (exudyn's ODE2 order) into the current configuration."""
@@ -432,7 +424,9 @@ def inverse_dynamics(traj, robot, pose: str = "auto", progress: Callable[[float]
     info : dict, optional
         Receives ``pose`` ("frozen" or "true"), ``reason`` (the check's
         sentence, or why the interpolant was not used), ``degree`` (of the
-        Chebyshev interpolant, 0 without one).
+        Chebyshev interpolant, 0 without one), ``check_error_N`` (the
+        interpolant against the exact solve at the checked samples) and
+        ``seconds`` (wall time of each phase).
 
     Returns
     -------
@@ -449,21 +443,30 @@ def inverse_dynamics(traj, robot, pose: str = "auto", progress: Callable[[float]
         raise ValueError(f"inverse_dynamics: pose must be one of {', '.join(POSES)}, got {pose!r}")
     check_trajectory(traj, min_samples=1)
     info = info if info is not None else {}
+    seconds = info["seconds"] = {}
+    begin = time.perf_counter()
     model = InverseModel(robot)
     frozen, reason = (False, "true pose requested") if pose == "true" else frozen_pose_check(robot, traj)
     states, q, q_t, q_tt = model.coordinates(traj, frozen)
     time_s = np.asarray(traj.time_s, float)
+    seconds["model_and_states"] = time.perf_counter() - begin
     degree = 0
     if frozen:
         lam = _solve_frozen(model, np.asarray(traj.roll_rad, float), q, q_t, q_tt, progress, info)
         degree = info.get("degree", 0)
         if lam is None:
             reason = info["reason"]
+            begin = time.perf_counter()
             lam = model.solve_exact(q, q_t, q_tt, progress)
+            seconds["exact"] = time.perf_counter() - begin
     else:
+        begin = time.perf_counter()
         lam = model.solve_exact(q, q_t, q_tt, progress)
+        seconds["exact"] = time.perf_counter() - begin
     info.update(pose="frozen" if frozen else "true", reason=reason, degree=degree)
+    begin = time.perf_counter()
     out = forces_from_sensors(model.sensor_data(lam, states), time_s, model.geo.track_m)
+    seconds["outputs"] = time.perf_counter() - begin
     if progress is not None:
         progress(1.0)
     return out
@@ -476,19 +479,29 @@ def _solve_frozen(model: InverseModel, theta, q, q_t, q_tt, progress, info: dict
     rows = np.asarray([position[i] for i in rows_ae], int)
     lo, hi = float(np.min(theta)), float(np.max(theta))
     pad = max(1e-6, 1e-3 * (hi - lo))
+    seconds = info.setdefault("seconds", {})
+    begin = time.perf_counter()
     operator = _RollOperator(model, rows, lo - pad, hi + pad)
+    seconds["operator"] = time.perf_counter() - begin
     info["degree"] = operator.degree
     if not operator.converged:
         info["reason"] = (f"roll interpolant did not converge (tail {operator.tail:.2g} at degree {operator.degree}); "
                           "frozen pose solved sample by sample")
         info["degree"] = 0
         return None
+    begin = time.perf_counter()
     rhs = model.rhs_rows(q, q_t, progress)
+    seconds["rhs"] = time.perf_counter() - begin
+    begin = time.perf_counter()
     lam_out = operator.apply(theta, rhs, q_tt)
+    seconds["apply"] = time.perf_counter() - begin
     # Check against the exact solve at the extreme and the middle roll.
+    begin = time.perf_counter()
     picks = sorted({int(np.argmin(theta)), int(np.argmax(theta)), int(np.argsort(theta)[theta.size // 2])})
     exact = model.solve_exact(q[picks], q_t[picks], q_tt[picks])[:, rows_ae]
     err = float(np.max(np.abs(exact - lam_out[picks])))
+    seconds["check"] = time.perf_counter() - begin
+    info["check_error_N"] = err
     if not err <= _CHECK_TOLERANCE_N:
         info["reason"] = f"roll interpolant off by {err:.2g} N at a checked sample; frozen pose solved sample by sample"
         info["degree"] = 0

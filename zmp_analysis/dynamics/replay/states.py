@@ -148,22 +148,22 @@ class _Frame:
         th_d, th_dd = self.theta.d, self.theta.dd
         self.w = _stack((th_d, zero, psi_d), n)
         self.w_dot = _stack((th_dd, psi_d * th_d, psi_dd), n)
-        if frozen:
-            yaw = zero
-            self.p_o = np.zeros((n, 3))
-        else:
-            yaw = np.asarray(traj.yaw_rad, float)
-            self.p_o = _stack((np.asarray(traj.x_m, float), np.asarray(traj.y_m, float), zero), n)
+        self.q_roll = _axis_quat(np.asarray(traj.roll_rad, float), 0)
+        self.frozen = frozen
+        if frozen:  # R is the world frame: no yaw, no offset
+            self.p_o, self.R_WR, self.q_yaw = 0.0, None, None
+            return
+        yaw = np.asarray(traj.yaw_rad, float)
+        self.p_o = _stack((np.asarray(traj.x_m, float), np.asarray(traj.y_m, float), zero), n)
         c, s = np.cos(yaw), np.sin(yaw)
         self.R_WR = np.zeros((n, 3, 3))
         self.R_WR[:, 0, 0], self.R_WR[:, 0, 1] = c, -s
         self.R_WR[:, 1, 0], self.R_WR[:, 1, 1] = s, c
         self.R_WR[:, 2, 2] = 1.0
         self.q_yaw = _axis_quat(yaw, 2)
-        self.q_roll = _axis_quat(np.asarray(traj.roll_rad, float), 0)
 
     def to_world(self, v_R: np.ndarray) -> np.ndarray:
-        return np.einsum("nij,nj->ni", self.R_WR, v_R)
+        return v_R if self.R_WR is None else np.einsum("nij,nj->ni", self.R_WR, v_R)
 
     def point(self, b, stroke: jets.Jet | None = None):
         """World position, velocity and acceleration of body point ``b`` (nominal stance, robot frame).
@@ -185,7 +185,7 @@ class _Frame:
         return self.p_o + self.to_world(r), self.to_world(v), self.to_world(a)
 
     def body(self, p, v, a, q_body: np.ndarray, w_R: np.ndarray, w_dot_R: np.ndarray) -> BodyStates:
-        ep = _quat_mul(self.q_yaw, q_body)
+        ep = q_body if self.q_yaw is None else _quat_mul(self.q_yaw, q_body)
         return BodyStates(p, ep, _rotation(ep), v, a, self.to_world(w_R), self.to_world(w_dot_R))
 
 
@@ -225,30 +225,41 @@ def body_states(traj, reference_m: dict, hubs_m: dict, frozen: bool) -> dict:
         states[f"leg_{side}"] = frame.body(p, v, a, frame.q_roll, frame.w, frame.w_dot)
         spin_d = np.asarray(getattr(traj, f"wheel_{side}_rad_s"), float)[:, None]
         spin_dd = np.asarray(getattr(traj, f"wheel_{side}_rad_s2"), float)[:, None]
-        angle = np.zeros(n) if frozen else np.asarray(getattr(traj, f"wheel_{side}_rad"), float)
         w_wheel = frame.w + spin_d * e_a
         w_wheel_dot = frame.w_dot + spin_dd * e_a + spin_d * _cross(frame.w, e_a)
         p, v, a = frame.point(hubs_m[side], stroke)
-        states[f"wheel_{side}"] = frame.body(p, v, a, _quat_mul(frame.q_roll, _axis_quat(angle, 1)), w_wheel, w_wheel_dot)
+        if frozen:  # wheel angle 0
+            q_wheel = frame.q_roll
+        else:
+            q_wheel = _quat_mul(frame.q_roll, _axis_quat(np.asarray(getattr(traj, f"wheel_{side}_rad"), float), 1))
+        states[f"wheel_{side}"] = frame.body(p, v, a, q_wheel, w_wheel, w_wheel_dot)
     return states
 
 
-def node_coordinates(states: dict, bodies, reference_m: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """exudyn's ODE2 coordinates, velocities and accelerations, (n, 7 · len(bodies)), nodes in ``bodies`` order.
+def node_coordinates(states: dict, bodies, reference_m: dict, columns=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """exudyn's ODE2 coordinates, velocities and accelerations, each (n, 7 · len(bodies)).
 
     Each node's reference coordinates are its body's reference point and the
-    identity rotation ``e_ref = (1, 0, 0, 0)``.
+    identity rotation ``e_ref = (1, 0, 0, 0)``. ``columns`` gives, per body
+    in ``bodies`` order, the 7 output columns of its node (exudyn's ODE2
+    indices); default the nodes one after the other in ``bodies`` order.
     """
-    q, q_t, q_tt = [], [], []
-    for body in bodies:
+    n = states[bodies[0]].p_m.shape[0]
+    width = 7 * len(bodies)
+    if columns is None:
+        columns = [list(range(7 * k, 7 * k + 7)) for k in range(len(bodies))]
+    q, q_t, q_tt = np.empty((n, width)), np.empty((n, width)), np.empty((n, width))
+    for body, cols in zip(bodies, columns):
         s = states[body]
-        ep = s.ep
-        ep_t = 0.5 * _g_transpose_times(ep, s.w_rad_s)
-        ep_tt = 0.5 * _g_transpose_times(ep_t, s.w_rad_s) + 0.5 * _g_transpose_times(ep, s.w_dot_rad_s2)
-        q.append(np.concatenate([s.p_m - np.asarray(reference_m[body], float), ep - np.array([1.0, 0.0, 0.0, 0.0])], axis=1))
-        q_t.append(np.concatenate([s.v_m_s, ep_t], axis=1))
-        q_tt.append(np.concatenate([s.a_m_s2, ep_tt], axis=1))
-    return np.concatenate(q, axis=1), np.concatenate(q_t, axis=1), np.concatenate(q_tt, axis=1)
+        pos, rot = list(cols[:3]), list(cols[3:])
+        ep_t = 0.5 * _g_transpose_times(s.ep, s.w_rad_s)
+        q[:, pos] = s.p_m - np.asarray(reference_m[body], float)
+        q[:, rot] = s.ep - np.array([1.0, 0.0, 0.0, 0.0])
+        q_t[:, pos] = s.v_m_s
+        q_t[:, rot] = ep_t
+        q_tt[:, pos] = s.a_m_s2
+        q_tt[:, rot] = 0.5 * _g_transpose_times(ep_t, s.w_rad_s) + 0.5 * _g_transpose_times(s.ep, s.w_dot_rad_s2)
+    return q, q_t, q_tt
 
 
 def wheel_contact_points(states: dict, wheel_radius_m: float) -> dict:
