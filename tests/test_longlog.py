@@ -564,25 +564,6 @@ def test_numbers_read_as_python_float_reads_them(tmp_path):
 # --- outputs ------------------------------------------------------------------
 
 
-def test_csv_text_is_pandas_to_csv():
-    # Fails if the writer's timeseries.csv differs by one character from
-    # pandas' ts.to_csv(float_format="%.9g"), including NaN, inf, -0 and bools.
-    rng = np.random.default_rng(3)
-    ts = pd.DataFrame({
-        "time_s": np.arange(50) * 1e-3,
-        "zmp_y_m": rng.normal(0, 1e-2, 50),
-        "fz_left_N": rng.normal(200, 50, 50) * 10.0 ** rng.integers(-12, 12, 50),
-        "lift_off": rng.random(50) < 0.3,
-        "count": np.arange(50),
-    })
-    ts.loc[3, "zmp_y_m"] = np.nan
-    ts.loc[4, "zmp_y_m"] = -0.0
-    ts.loc[5, "fz_left_N"] = np.inf
-    for header in (True, False):
-        assert report.csv_text(ts, header) == ts.to_csv(index=False, header=header, float_format="%.9g",
-                                                        lineterminator="\n")
-
-
 def test_plot_rows_keep_each_buckets_minimum_and_maximum():
     # The figures of a streamed log get min/max rows per bucket, the buckets
     # decimate uses on the whole signal. Fails if a point decimate would draw

@@ -3,6 +3,7 @@
 import base64
 import html
 import json
+import os
 import re
 
 import numpy as np
@@ -166,7 +167,7 @@ def test_swap_failure_restores_previous_report(turning, tmp_path, monkeypatch):
     analysis, events = turning
     page = write_report(analysis, events, tmp_path)
     before = (page.parent / "summary.json").read_bytes()
-    real_rename = report.os.rename
+    real_rename = os.rename
     calls = []
 
     def rename(src, dst):
@@ -180,7 +181,7 @@ def test_swap_failure_restores_previous_report(turning, tmp_path, monkeypatch):
     from zmp_analysis.io import files as _files
 
     monkeypatch.setattr(_files, "_exchange", lambda a, b: False)
-    monkeypatch.setattr(report.os, "rename", rename)
+    monkeypatch.setattr(os, "rename", rename)
     with pytest.raises(OSError, match="simulated"):
         write_report(analysis, find_events(analysis, overshoot_threshold_m=1.0), tmp_path)
     monkeypatch.undo()

@@ -10,6 +10,7 @@ from zmp_analysis.cli.common import (
     EXIT_OK,
     Parser,
     add_analysis_options,
+    add_timeseries_format_option,
     analysis_options,
     check_out_dir,
     payload_option,
@@ -34,6 +35,7 @@ def build_parser() -> Parser:
         help="with --scheduler: seconds to wait for a dask worker, at the start and after all were lost "
              "(default 30)",
     )
+    add_timeseries_format_option(p)
     return p
 
 
@@ -54,6 +56,7 @@ def run(argv) -> int:
         scheduler=args.scheduler,
         scheduler_timeout_s=args.scheduler_timeout if args.scheduler_timeout is not None else DEFAULT_SCHEDULER_TIMEOUT_S,
         progress=sys.stderr.isatty(),
+        timeseries_format=args.timeseries_format,
         **read_options(args),
     )
     print(result.describe())

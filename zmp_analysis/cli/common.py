@@ -259,3 +259,12 @@ def progress_bar(desc: str):
     from tqdm import tqdm
 
     return tqdm(total=100, desc=desc, unit="%", leave=False, file=sys.stderr)
+
+
+def add_timeseries_format_option(p: argparse.ArgumentParser) -> None:
+    """``--timeseries-format csv|parquet`` of the commands that write reports."""
+    p.add_argument(
+        "--timeseries-format", default="csv", choices=("csv", "parquet"),
+        help="file of every sample in each report: timeseries.csv (nine significant digits) or "
+             "timeseries.parquet (exact float64, the log's metadata in the file) (default csv)",
+    )

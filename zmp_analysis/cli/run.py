@@ -14,6 +14,7 @@ from zmp_analysis.cli.common import (
     Parser,
     UsageError,
     add_analysis_options,
+    add_timeseries_format_option,
     analysis_options,
     check_out_dir,
     exit_code_for,
@@ -55,6 +56,7 @@ def build_parser() -> Parser:
         help="also write the log's 3D replay as a Rerun recording (one LOG; needs the viz extra; "
              "default: none)",
     )
+    add_timeseries_format_option(p)
     return p
 
 
@@ -148,7 +150,8 @@ def run(argv) -> int:
             # timeseries computed while the report writes it.
             analysis = analyze(path, robot=robot, options=options, chunk_samples=args.chunk_samples,
                                progress=progress, **reading)
-            report_dir = write_report(analysis, None, args.out, name=name)
+            report_dir = write_report(analysis, None, args.out, name=name,
+                                      timeseries_format=args.timeseries_format)
             events = analysis.events
             recording = None if args.rerun is None else _write_recording(analysis, events, Path(args.rerun))
         except (ZmpError, ValueError, OSError) as exc:

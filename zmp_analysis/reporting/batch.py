@@ -43,6 +43,7 @@ from zmp_analysis.io.topics import load_topics
 from zmp_analysis.analysis.verdict import SEVERITY, VERDICTS
 from zmp_analysis.analysis.pipeline import AnalysisOptions
 from zmp_analysis.reporting.html import VERDICT_CLASSES, mm, num, render
+from zmp_analysis.reporting.timeseries_file import timeseries_file
 from zmp_analysis.reporting.workers import (
     SCHEDULER_CONNECT_TIMEOUT_S,
     SUMMARY_COLUMNS,
@@ -239,6 +240,7 @@ def run_batch(
     strict: bool = False,
     payload=None,
     topics=None,
+    timeseries_format: str = "csv",
 ) -> BatchResult:
     """Analyse many logs and write their reports, an ``index.html`` and a ``summary.csv``.
 
@@ -286,6 +288,8 @@ def run_batch(
     topics : path-like, mapping or TopicMap, optional
         The topic map of every bag (loaded once, here, and sent to the
         workers); CSV and Parquet logs ignore it.
+    timeseries_format : {"csv", "parquet"}
+        The timeseries file of every report (``timeseries.csv`` or ``timeseries.parquet``).
 
     Returns
     -------
@@ -300,7 +304,7 @@ def run_batch(
         scheduler cannot be reached or has no worker in time, or ``out_dir``
         is not a directory.
     ValueError
-        ``jobs < 1``.
+        ``jobs < 1``, or an unknown ``timeseries_format``.
     KeyboardInterrupt
         Interrupted (:class:`zmp_analysis.io.files.Interrupted` for SIGTERM and
         SIGHUP under :func:`zmp_analysis.io.files.interruptible`): the workers
@@ -309,7 +313,7 @@ def run_batch(
     """
     # Long by its docstring (the batch's whole contract); the steps are _plan and _collect.
     out, files, names, options, tasks = _plan(paths, out_dir, options, jobs, scheduler, robot_path,
-                                              (aliases, strict), payload, topics)
+                                              (aliases, strict), payload, topics, timeseries_format)
     # A cluster is checked before anything is created: a batch that cannot
     # start leaves no empty output directory behind.
     client, own_client = dask_client(scheduler, scheduler_timeout_s) if scheduler is not None else (None, False)
@@ -345,7 +349,7 @@ def run_batch(
 
 
 def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, False), payload=None,
-          topics=None):
+          topics=None, timeseries_format="csv"):
     """Check the arguments, the robot and the aliases; the output directory, the log files,
     their report names, the options and one task (``process_log``'s arguments) per log."""
     if int(jobs) != jobs or jobs < 1:
@@ -353,6 +357,7 @@ def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, F
     out = Path(out_dir)
     if os.path.lexists(out) and not out.is_dir():
         raise ZmpError(f"batch: output directory {out} exists and is not a directory")
+    timeseries_file(timeseries_format)  # an unknown format fails the batch before any output exists
     files = expand_paths(paths, exclude_dir=out)
     names = report_names(files)
     options = options or AnalysisOptions()
@@ -368,7 +373,8 @@ def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, F
     out_abs = str(out.resolve())
     robot_arg = None if robot_path is None else str(Path(robot_path).resolve())
     # Absolute paths: workers of a cluster need not share the caller's cwd.
-    tasks = [(str(p.resolve()), out_abs, options, robot_arg, n, aliases, bool(reading[1]), payload, topics)
+    tasks = [(str(p.resolve()), out_abs, options, robot_arg, n, aliases, bool(reading[1]), payload, topics,
+              timeseries_format)
              for p, n in zip(files, names)]
     return out, files, names, options, tasks
 

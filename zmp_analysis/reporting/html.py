@@ -137,6 +137,7 @@ def render_report(analysis, events: Events, summ: dict, figures: dict[str, bytes
         name=summ["log"],
         head=(f"{summ['path'] or summ['log']} · solver {summ['solver']} · robot {summ['robot']} · "
               f"{summ['samples']} samples · {num(summ['duration_s'], 1, '{:.2f}')} s"),
+        timeseries_file=summ.get("timeseries_file") or "timeseries.csv",
         verdict=events.verdict,
         verdict_class=VERDICT_CLASSES.get(events.verdict, "bad"),
         verdict_sentence=events.verdict_sentence(),

@@ -1,4 +1,4 @@
-"""Report of one analysed log: ``report.html``, PNG figures, ``timeseries.csv``, ``summary.json``.
+"""Report of one analysed log: ``report.html``, PNG figures, ``timeseries.csv`` (or ``.parquet``), ``summary.json``.
 
 The report only formats what :mod:`zmp_analysis.analysis.events` and the analysis
 computed. ``report.html`` is one self-contained page: inline CSS, figures
@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 from pathlib import Path
 
@@ -32,9 +31,10 @@ from zmp_analysis.io.files import atomic_dir, write_synced
 from zmp_analysis.analysis.events import Events
 from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.reporting.html import render_report
+from zmp_analysis.reporting.timeseries_file import TIMESERIES_FORMATS, timeseries_file, write_timeseries
 
-__all__ = ["MAX_PLOT_POINTS", "RECORDING_FILE", "REPORT_FILES", "decimate", "PlotRows", "csv_text", "report_name",
-           "safe_name", "write_report"]
+__all__ = ["MAX_PLOT_POINTS", "RECORDING_FILE", "REPORT_FILES", "TIMESERIES_FORMATS", "decimate", "PlotRows",
+           "report_files", "report_name", "safe_name", "write_report"]
 
 #: Largest number of points drawn per curve; longer signals are reduced by
 #: keeping the minimum and maximum of each bucket, so peaks survive.
@@ -43,9 +43,15 @@ MAX_PLOT_POINTS = 4000
 #: The Rerun recording a report directory holds when asked for (``batch --rerun``).
 RECORDING_FILE = "replay.rrd"
 
-#: Files of a complete report directory.
+#: Files of a complete report directory (with the default ``timeseries.csv``).
 REPORT_FILES = ("report.html", "summary.json", "timeseries.csv", "zmp.png", "forces.png", "roll.png", "support.png",
                 "margin.png", "spectrum.png")
+
+
+def report_files(timeseries_format: str = "csv") -> tuple[str, ...]:
+    """Files of a complete report directory whose timeseries is in ``timeseries_format``."""
+    name = timeseries_file(timeseries_format)
+    return tuple(name if f == "timeseries.csv" else f for f in REPORT_FILES)
 
 
 def report_name(analysis) -> str:
@@ -147,63 +153,14 @@ class PlotRows:
         return out[~out.index.duplicated()].reset_index(drop=True)
 
 
-def csv_text(ts, header: bool) -> str:
-    """Rows of a timeseries as the text of ``timeseries.csv``.
-
-    The text of ``ts.to_csv(index=False, header=header, float_format="%.9g",
-    lineterminator="\n")``, character for character: floats ``%.9g`` (NaN
-    empty), booleans ``True``/``False``, integers as such; one ``%`` over all
-    rows instead of a call per cell. Other column types go through pandas.
-    """
-    formats, columns = [], []
-    for name in ts.columns:
-        x = ts[name].to_numpy()
-        if x.dtype.kind == "f":
-            if np.isnan(x).any():
-                formats.append("%s")
-                columns.append(["%.9g" % v if v == v else "" for v in x.tolist()])
-                continue
-            formats.append("%.9g")
-        elif x.dtype.kind == "b":
-            formats.append("%s")
-        elif x.dtype.kind in "iu":
-            formats.append("%d")
-        else:
-            return ts.to_csv(index=False, header=header, float_format="%.9g", lineterminator="\n")
-        columns.append(x)
-    cells = np.empty((len(ts), len(columns)), dtype=object)
-    for j, column in enumerate(columns):
-        cells[:, j] = column
-    body = ((",".join(formats) + "\n") * len(ts)) % tuple(cells.ravel().tolist())
-    return ",".join(ts.columns) + "\n" + body if header else body
-
-
-#: Rows formatted at once (a few tens of MB of cell objects and text).
-_CSV_ROWS = 8192
-
-
 # --- writing --------------------------------------------------------------
 
 
-def _write_timeseries(path: Path, analysis, plot: PlotRows | None) -> None:
-    """Write ``timeseries.csv`` block by block (flushed to disk), feeding ``plot`` the blocks."""
-    with open(path, "w", encoding="utf-8", newline="") as fh:
-        header = True
-        blocks = analysis.timeseries_blocks() if hasattr(analysis, "timeseries_blocks") else [analysis.timeseries]
-        for block in blocks:
-            for row in range(0, len(block), _CSV_ROWS):
-                fh.write(csv_text(block.iloc[row:row + _CSV_ROWS], header))
-                header = False
-            if plot is not None:
-                plot.add(block)
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-def _fill(directory: Path, analysis, events: Events | None, summ: dict | None, recording: bool = False) -> None:
+def _fill(directory: Path, analysis, events: Events | None, summ: dict | None, recording: bool = False,
+          timeseries_format: str = "csv") -> None:
     """Write every report file into ``directory``, each flushed to disk (``report.html`` last).
 
-    ``timeseries.csv`` comes first: a streamed analysis computes its
+    The timeseries file comes first: a streamed analysis computes its
     timeseries while it is written (and then has the columns the events and
     the summary read); its figures get the rows :class:`PlotRows` keeps.
     """
@@ -214,11 +171,13 @@ def _fill(directory: Path, analysis, events: Events | None, summ: dict | None, r
 
     streamed = getattr(analysis, "streamed", False)
     plot = PlotRows(analysis.n_samples) if streamed else None
-    _write_timeseries(directory / "timeseries.csv", analysis, plot)
+    ts_name = timeseries_file(timeseries_format)
+    write_timeseries(directory / ts_name, analysis, timeseries_format, on_block=None if plot is None else plot.add)
     if events is None:
         events = analysis.events
     if summ is None:
         summ = build_summary(analysis, events)
+    summ = {**summ, "timeseries_file": ts_name}
     drawn = analysis.with_timeseries(plot.frame()) if streamed else analysis
     ts = drawn.timeseries
     threshold = float(events.parameters["overshoot_threshold_m"])
@@ -243,7 +202,7 @@ def _fill(directory: Path, analysis, events: Events | None, summ: dict | None, r
 
 def write_report(
     analysis, events: Events | None, out_dir: Path | str, name: str | None = None, summ: dict | None = None,
-    recording: bool = False,
+    recording: bool = False, timeseries_format: str = "csv",
 ) -> Path:
     """Write the report of one analysed log into ``out_dir/<name>/``.
 
@@ -253,7 +212,7 @@ def write_report(
         The analysed log, held or streamed (:func:`~zmp_analysis.analysis.pipeline.analyze`).
         Its timeseries is written block by block
         (:meth:`~zmp_analysis.analysis.pipeline.Analysis.timeseries_blocks`),
-        so a streamed one is computed once, while ``timeseries.csv`` is written.
+        so a streamed one is computed once, while its timeseries file is written.
     events : Events or None
         From :func:`~zmp_analysis.analysis.events.find_events` on ``analysis``;
         None: ``analysis.events``, found after the timeseries is written.
@@ -267,12 +226,16 @@ def write_report(
         Also write the Rerun recording :data:`RECORDING_FILE` into the report
         directory (:func:`zmp_analysis.reporting.rerun.write_recording`; needs
         rerun-sdk). A streamed analysis holds no trajectory and gets none.
+    timeseries_format : {"csv", "parquet"}
+        ``timeseries.csv`` (nine significant digits, as ``%.9g``) or
+        ``timeseries.parquet`` (every float64 exact, the log's metadata in
+        the file's key-value metadata): :mod:`zmp_analysis.reporting.timeseries_file`.
 
     Returns
     -------
     Path
-        ``out_dir/<name>/report.html``. Beside it: ``summary.json``,
-        ``timeseries.csv`` and the figures ``zmp.png``, ``forces.png``,
+        ``out_dir/<name>/report.html``. Beside it: ``summary.json`` (naming the
+        timeseries file in ``timeseries_file``), the timeseries file and the figures ``zmp.png``, ``forces.png``,
         ``roll.png``, ``support.png``, ``margin.png`` (and ``spectrum.png`` with a filter check).
 
     Notes
@@ -284,10 +247,11 @@ def write_report(
     untouched; the leftovers of a killed run are removed by the next write of
     the same report.
     """
+    timeseries_file(timeseries_format)  # an unknown format is refused before anything is written
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = safe_name(name) if name is not None else report_name(analysis)
     target = out_dir / stem
     with atomic_dir(target) as tmp:
-        _fill(tmp, analysis, events, summ, recording)
+        _fill(tmp, analysis, events, summ, recording, timeseries_format)
     return target / "report.html"

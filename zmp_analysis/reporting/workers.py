@@ -171,7 +171,8 @@ def batch_robot(robot_path, payload=None):
 
 
 def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_path=None, name: str | None = None,
-                aliases=None, strict: bool = False, payload=None, topics=None) -> LogOutcome:
+                aliases=None, strict: bool = False, payload=None, topics=None,
+                timeseries_format: str = "csv") -> LogOutcome:
     """Analyse one log and write its report; errors become a failed outcome.
 
     Parameters
@@ -196,6 +197,8 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
         point mass added to the robot.
     topics : TopicMap, mapping or path-like, optional
         The topic map of a bag (ignored for CSV and Parquet logs).
+    timeseries_format : {"csv", "parquet"}
+        The report's timeseries file (:func:`~zmp_analysis.reporting.report.write_report`).
 
     Returns
     -------
@@ -212,8 +215,8 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
         analysis = analyze(path, robot=robot, options=options or AnalysisOptions(), aliases=aliases, strict=strict,
                            topics=topics)
         # Events after the report: a streamed log's timeseries is then computed once, while
-        # timeseries.csv is written, and the summary is the one in summary.json.
-        report = write_report(analysis, None, out_dir, name=name)
+        # its timeseries file is written, and the summary is the one in summary.json.
+        report = write_report(analysis, None, out_dir, name=name, timeseries_format=timeseries_format)
         summ = build_summary(analysis, analysis.events)
         return LogOutcome(
             name=name,
