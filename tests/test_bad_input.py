@@ -2,8 +2,10 @@
 
 The corpus is tests/data/bad/ (one small file per kind of bad input, named after
 what is wrong) plus cases that only exist at run time: a directory, a missing
-file, an unreadable file and robot descriptions derived from the bundled one
-(negative mass, a mesh that is not watertight, a missing mesh). docs/bad_input.md
+file, an unreadable file, robot descriptions derived from the bundled one
+(negative mass, a mesh that is not watertight, a missing mesh), and bad
+recordings: ROS bags and Parquet files the tests write (tests/bag_fixtures.py),
+no committed binaries. docs/bad_input.md
 gives the decision for each case; these tests hold the toolkit to it.
 """
 
@@ -135,6 +137,97 @@ def _robot_is_directory(tmp_path):
     return [VALID_LOG, "--robot", path, "--solver", "newton-euler"], path
 
 
+# --- recordings written at run time: bags (rosbags' writers) and Parquet ---------------
+
+_TOPIC_MAP = ROOT / "logs" / "topics_example.toml"
+
+
+def _bag_log(seconds: float = 1.0) -> LogData:
+    log = read_log(ROOT / "logs" / "turning_default.csv")
+    rows = log.samples[log.samples["time_s"] <= seconds].reset_index(drop=True)
+    return LogData(rows, {})
+
+
+def _bag(name, kind="mcap", topics=None, records=None, damage=None, **every):
+    """A bad bag: ``topics`` edits the example topic map's text (old, new), ``records``
+    edits the messages, ``damage`` edits the written bag's storage file."""
+    def make(tmp_path):
+        pytest.importorskip("rosbags")
+        from bag_fixtures import _typestore, messages, storage_file, write_records
+
+        typestore = _typestore(kind)
+        recs = messages(_bag_log(), typestore, **every)
+        if records is not None:
+            recs = records(recs, typestore)
+        bag = write_records(recs, tmp_path / name, kind, typestore)
+        if damage is not None:
+            damage(storage_file(bag))
+        topic_map = _TOPIC_MAP
+        if topics is not None:
+            topic_map = tmp_path / "topics.toml"
+            topic_map.write_text(_TOPIC_MAP.read_text().replace(*topics))
+        return [bag, "--topics", topic_map, "--solver", "newton-euler"], bag
+    return make
+
+
+def _backwards(recs, typestore):
+    imu = [r for r in recs if r[0] == "/imu/data"]
+    a, b = imu[4][3].header, imu[5][3].header  # messages 5 and 6 swap stamps
+    a.stamp, b.stamp = b.stamp, a.stamp
+    return recs
+
+
+_CUSTOM_TAU = "acme_msgs/msg/Tau"
+
+
+def _custom_tau(recs, typestore):
+    from rosbags.typesys import get_types_from_msg
+
+    typestore.register(get_types_from_msg("float64 data", _CUSTOM_TAU))
+    tau = typestore.types[_CUSTOM_TAU]
+    return [(t, _CUSTOM_TAU, ns, tau(data=msg.data)) if t == "/posture/tau" else (t, m, ns, msg)
+            for t, m, ns, msg in recs]
+
+
+def _drop_definition(db3: Path) -> None:
+    import sqlite3
+
+    with sqlite3.connect(db3) as con:
+        con.execute("DELETE FROM message_definitions WHERE topic_type = ?", (_CUSTOM_TAU,))
+    con.close()
+
+
+def _truncate(path: Path) -> None:
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+
+
+def _overwrite_middle(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    at = len(data) // 3
+    data[at:at + 2000] = b"\xff" * 2000
+    path.write_bytes(bytes(data))
+
+
+def _bag_without_topic_map(tmp_path):
+    args, bag = _bag("no_map")(tmp_path)
+    return [bag, "--solver", "newton-euler"], bag
+
+
+def _bad_topic_map(tmp_path):
+    args, _bag_path = _bag("map_typo", topics=('field = "data"', 'fields = "data"'))(tmp_path)
+    return args, args[2]
+
+
+def _parquet_null(tmp_path):
+    pa = pytest.importorskip("pyarrow")
+    pq = pytest.importorskip("pyarrow.parquet")
+    path = tmp_path / "null_cell.parquet"
+    roll = pa.array([0.0] * 5 + [None] + [0.0] * 6, type=pa.float64())
+    pq.write_table(pa.table({"time_s": [0.01 * i for i in range(12)], "roll_rad": roll,
+                             "wheel_left_rad_s": [1.0] * 12, "wheel_right_rad_s": [1.0] * 12}), path)
+    return [path, "--solver", "newton-euler"], path
+
+
 _LAST_PART = _last_part(bundled_robot_path())
 _LAST_PART_NAME = repr(_LAST_PART["name"])
 _LAST_PART_MASS_KEY = "'mass_kg'" if "mass_kg" in _LAST_PART else "'density_kg_m3'"
@@ -213,6 +306,30 @@ CASES = [
      ["column 'time_ms'", "median time step 1e-06 s", "another unit"]),
     ("time_s_holding_milliseconds", _fixture("time_s_holding_milliseconds.csv"),
      ["column 'time_s'", "median time step 1 s (1 Hz)", "milliseconds in a _s column"]),
+    # bags and Parquet logs (docs/log_format.md#ros-bags, #parquet-logs)
+    ("bag_missing_topic", _bag("missing_topic", topics=('"/imu/data"', '"/imu/data_raw"')),
+     ["topic '/imu/data_raw'", "no such topic in the bag", "/imu/data (sensor_msgs/msg/Imu)"]),
+    ("bag_field_not_in_type", _bag("no_field", topics=("angular_velocity.x", "angular_velocity.q")),
+     ["topic '/imu/data' (sensor_msgs/msg/Imu)", "field 'angular_velocity.q'",
+      "geometry_msgs/msg/Vector3 has no field 'q'"]),
+    ("bag_joint_not_in_names", _bag("no_joint", topics=("velocity[wheel_left]", "velocity[wheel_middle]")),
+     ["topic '/joint_states'", "field 'velocity[wheel_middle]'", "message 1",
+      "joint name 'wheel_middle' not in name[] (screw_left, wheel_left, wheel_right, screw_right)"]),
+    ("bag_too_few_messages", _bag("few_tau", tau_every=200),
+     ["topic '/posture/tau'", "too few messages: 6, at least 10 needed"]),
+    ("bag_stamps_backwards", _bag("backwards", records=_backwards),
+     ["topic '/imu/data'", "header stamp 0.004000000 s of message 6 is not after 0.005000000 s of message 5",
+      "stamps going backwards"]),
+    ("bag_truncated", _bag("truncated", damage=_truncate),
+     ["cannot read the bag, truncated or corrupt?", "File end magic is invalid"]),
+    ("bag_corrupt", _bag("corrupt.bag", kind="ros1", damage=_overwrite_middle),
+     ["cannot read the bag, truncated or corrupt?"]),
+    ("bag_unknown_type_without_definition", _bag("custom", kind="sqlite3", records=_custom_tau,
+                                                 damage=_drop_definition),
+     ["topic '/posture/tau'", "message type acme_msgs/msg/Tau has no definition in the bag"]),
+    ("bag_without_topic_map", _bag_without_topic_map, ["a bag needs a topic map", "--topics FILE"]),
+    ("bad_topic_map", _bad_topic_map, ["[tau_Nm]: unknown key(s) fields"]),
+    ("parquet_null_cell", _parquet_null, ["index 5", "column 'roll_rad'", "null (missing) value"]),
     # the path itself
     ("directory", _directory, ["is a directory, not a log file"]),
     ("missing_file", _missing_file, ["file not found"]),
@@ -252,8 +369,9 @@ def _run_in_process(args, capsys) -> SimpleNamespace:
 
 #: Cases also run through a real ``zmp-analyze`` process in the default suite (the
 #: whole corpus runs that way with ``-m slow``): a log format error, a physical
-#: limit, a path error and a robot error.
-SUBPROCESS_SAMPLE = {"nan_cell", "wheel_rate_implausible", "directory", "negative_mass_robot"}
+#: limit, a path error, a robot error and a bad bag.
+SUBPROCESS_SAMPLE = {"nan_cell", "wheel_rate_implausible", "directory", "negative_mass_robot",
+                     "bag_missing_topic"}
 
 
 @pytest.mark.parametrize("make, pieces", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
