@@ -69,6 +69,7 @@ The scenarios, their defaults and :class:`SimulationOptions` are defined in
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -473,6 +474,12 @@ def _log_columns(res: SimulationResult, robot) -> dict[str, np.ndarray]:
     }
 
 
+def _payload_metadata(robot) -> dict[str, str]:
+    """``payload``: the point masses added to the robot (``Robot.with_payload``), as JSON; none: no line."""
+    payload = robot.payload() if hasattr(robot, "payload") else []
+    return {"payload": json.dumps(payload, separators=(",", ":"))} if payload else {}
+
+
 def _log_metadata(scenario: str, res: SimulationResult, robot) -> dict[str, str]:
     """The log header: scenario, controller and robot parameters with units, provenance."""
     opts = res.options
@@ -480,6 +487,7 @@ def _log_metadata(scenario: str, res: SimulationResult, robot) -> dict[str, str]
         "source": "simulate",
         "scenario": scenario,
         "robot": str(robot.name),
+        **_payload_metadata(robot),
         **res.controller_info,
         "duration_s": repr(opts.duration_s),
         "rate_hz": repr(float(opts.rate_hz)),
