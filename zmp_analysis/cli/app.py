@@ -2,7 +2,7 @@
 
 A thin argparse wrapper around the library: each subcommand is a module of
 this package (``run`` for ``zmp-analyze LOG ...``, ``batch``, ``convert``,
-``simulate``, ``design``, ``model``, ``paper``) that parses its arguments and calls library
+``simulate``, ``design``, ``model``, ``paper``, ``preview``) that parses its arguments and calls library
 functions; :func:`main` dispatches and maps errors to exit codes.
 
 Exit codes: 0 success; 1 a log failed in a batch, or a flag was raised with
@@ -20,6 +20,7 @@ from __future__ import annotations
 import sys
 
 from zmp_analysis.cli import batch, convert, design, model, paper, run, simulate
+from zmp_analysis.cli import preview as preview_command
 from zmp_analysis.cli.common import EXIT_OK, EXIT_USAGE, UsageError, exit_code_for
 from zmp_analysis.errors import ZmpError, one_line
 
@@ -27,6 +28,7 @@ __all__ = ["main"]
 
 _HANDLERS = {"batch": batch.run, "convert": convert.run, "simulate": simulate.run, "design": design.run,
              "model": model.run, "paper": paper.run}
+_HANDLERS["preview"] = preview_command.run
 
 
 def main(argv=None) -> int:

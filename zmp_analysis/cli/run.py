@@ -27,7 +27,7 @@ from zmp_analysis.errors import ZmpError, one_line
 
 __all__ = ["COMMANDS", "build_parser", "run"]
 
-COMMANDS = ("batch", "convert", "simulate", "design", "model", "paper")
+COMMANDS = ("batch", "convert", "simulate", "design", "model", "paper", "preview")
 """The subcommands; any other first argument is a log of the run command."""
 
 
