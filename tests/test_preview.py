@@ -249,3 +249,25 @@ def test_turning_with_preview_passes_the_multibody_judge_newton_euler():
 @pytest.mark.slow
 def test_turning_with_preview_passes_the_multibody_judge_exudyn():
     _check_judge(*_judge("exudyn"))
+
+
+@pytest.mark.slow
+def test_comparison_page(tmp_path):
+    # The page's numbers are the analysis' own (exudyn): preview within the 5 mm band with no
+    # overshoot flag, the causal variant and the paper's compensator beyond 10 mm with flags.
+    import json
+
+    out = tmp_path / "page"
+    assert cli_main(["preview", "--out", str(out)]) == 0
+    data = json.loads((out / "preview.json").read_text(encoding="utf-8"))
+    runs = {r["key"]: r for r in data["runs"]}
+    assert set(runs) == {"conventional", "proposed", "preview", "causal"}
+    assert runs["preview"]["max_abs_zmp_y_m"] <= 5e-3 and runs["preview"]["overshoot_flags"] == 0
+    for key in ("causal", "proposed"):
+        assert runs[key]["max_abs_zmp_y_m"] > 10e-3 and runs[key]["overshoot_flags"] == 2
+        assert runs[key]["lean_lead_s"] < 0 < runs["preview"]["lean_lead_s"]
+    for key in ("preview", "causal", "proposed"):
+        assert abs(runs[key]["steady_tau_logged_Nm"]) < 1.0 and abs(runs[key]["steady_tau_id_Nm"]) < 1.0
+    text = (out / "preview.html").read_text(encoding="utf-8")
+    assert 'src="data:image/png;base64,' in text and "preview controller, preview 0 s (causal)" in text
+    assert (out / "preview_zmp_y.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
