@@ -225,8 +225,13 @@ def render_comparison(result: dict) -> str:
     from zmp_analysis.reporting.html import render
 
     d = result["design"]
+    T = 1.0 / d["params"]["rate_hz"]
+    slow = [(re, im) for re, im in d["closed_loop_poles_rad_s"] if math.exp(re * T) >= 1e-4]
+    n_dead = len(d["closed_loop_poles_rad_s"]) - len(slow)
     poles = ", ".join(f"{re:.4g}{'+' if im >= 0 else '−'}{abs(im):.4g}j" if abs(im) > 1e-9 else f"{re:.4g}"
-                      for re, im in d["closed_loop_poles_rad_s"])
+                      for re, im in slow)
+    if n_dead:
+        poles += f"; {n_dead} dead-beat (|z| < 1e-4)"
     low, high = d["gain_margin"]
     design_rows = [
         ["closed-loop poles [rad/s] (ln z / T)", poles],
