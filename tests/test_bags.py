@@ -246,3 +246,35 @@ def test_convert_bag_to_csv_reads_back_exactly(turning, tmp_path, capsys):
     back = read_log(out)
     assert back.samples.equals(direct.samples)
     assert back.metadata == direct.metadata
+
+
+def test_a_topic_with_a_gap_is_refused_by_the_analysis(turning, tmp_path, capsys):
+    # The CSV gap rule per topic: 0.3 s without IMU messages is longer than the 0.1 s
+    # (half the period of 5 Hz) the replay may interpolate across. A plain read
+    # applies no limits, as for a CSV.
+    from bag_fixtures import _typestore, messages
+
+    log = _short(turning)
+    typestore = _typestore("mcap")
+    records = [r for r in messages(log, typestore)
+               if not (r[0] == "/imu/data" and 1_000_000_000 < r[2] < 1_300_000_000)]
+    bag = write_records(records, tmp_path / "gap", "mcap", typestore)
+    assert len(read_log(bag, topics=TOPICS)) == 3001
+    out = tmp_path / "out"
+    code = main([str(bag), "--topics", str(TOPICS), "--solver", "newton-euler", "--cutoff-hz", "5",
+                 "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert "topic '/imu/data': gap of 0.3 s between messages 1001 and 1002" in err
+    assert "header stamps 1.000000000 s, 1.300000000 s" in err and not out.exists()
+
+
+def test_chunked_analysis_of_a_bag_equals_the_held_one(bags):
+    held = analyze(bags["mcap"], topics=TOPICS, options=OPTIONS)
+    chunked = analyze(bags["mcap"], topics=TOPICS, options=OPTIONS, chunk_samples=2000)
+    zmp_y = chunked.timeseries["zmp_y_m"].to_numpy()
+    assert chunked.streamed and chunked.chunks == 4
+    # the chunks overlap by the filter's decay; docs/accuracy.md gives their agreement as
+    # round-off of the Newton-Euler path, far below the 1e-9 m of the bag path
+    diff = np.abs(zmp_y - held.timeseries["zmp_y_m"].to_numpy())
+    assert diff.max() < 1e-9
