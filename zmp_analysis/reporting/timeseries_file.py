@@ -155,56 +155,71 @@ def round_9g(x) -> np.ndarray:
 # --- writers ---------------------------------------------------------------
 
 
-def _csv_columns(block: pd.DataFrame):
-    """The block's columns as pyarrow arrays printed like ``%.9g`` (None if a column has another type)."""
+def _csv_rows(names: list[str], columns: list[np.ndarray]) -> bytes:
+    """CSV lines of rows given as numpy columns (float, bool or integer), printed like ``%.9g``."""
     import pyarrow as pa
     import pyarrow.compute as pc
+    import pyarrow.csv as pcsv
 
     arrays = []
-    for name in block.columns:
-        x = block[name].to_numpy()
+    for x in columns:
         if x.dtype.kind == "f":
             arrays.append(pa.array(round_9g(x), from_pandas=True))  # NaN: null, an empty cell
         elif x.dtype.kind == "b":
             arrays.append(pc.if_else(pa.array(x), "True", "False"))
-        elif x.dtype.kind in "iu":
-            arrays.append(pa.array(x))
         else:
-            return None
-    return arrays
+            arrays.append(pa.array(x))
+    sink = pa.BufferOutputStream()
+    options = pcsv.WriteOptions(include_header=False, quoting_style="none", batch_size=_ROWS)
+    pcsv.write_csv(pa.Table.from_arrays(arrays, names=names), sink, options)
+    return sink.getvalue().to_pybytes()
+
+
+#: Threads formatting rows (numpy and pyarrow release the GIL): on a streamed log they
+#: also run while the next chunk is analysed.
+_THREADS = max(1, min(2, os.cpu_count() or 1))
 
 
 class _CsvWriter:
-    """``timeseries.csv`` through pyarrow's CSV writer (other column types through pandas)."""
+    """``timeseries.csv`` through pyarrow's CSV writer, :data:`_ROWS` rows at a time formatted
+    on :data:`_THREADS` threads and written in order (other column types through pandas)."""
 
     def __init__(self, fh) -> None:
-        import pyarrow.csv as pcsv
+        from collections import deque
+        from concurrent.futures import ThreadPoolExecutor
 
         self._fh = fh
-        self._csv = pcsv
         self._header = True
+        self._pool = ThreadPoolExecutor(_THREADS, thread_name_prefix="timeseries-csv")
+        self._pending = deque()
+
+    def _drain(self, keep: int) -> None:
+        while len(self._pending) > keep:
+            self._fh.write(self._pending.popleft().result())
 
     def write(self, block: pd.DataFrame) -> None:
-        import pyarrow as pa
-
+        names = [str(c) for c in block.columns]
+        plain = all(block[c].dtype.kind in "fbiu" for c in block.columns)
         for row in range(0, len(block), _ROWS):
             part = block.iloc[row:row + _ROWS]
-            arrays = _csv_columns(part)
-            if arrays is None:
-                text = part.to_csv(index=False, header=self._header, float_format="%.9g", lineterminator="\n")
-                self._fh.write(text.encode("utf-8"))
+            if self._header:  # written here: pyarrow before 23 quotes every column name
+                self._drain(0)
+                self._fh.write((",".join(names) + "\n").encode("utf-8") if plain else
+                               part.iloc[:0].to_csv(index=False, lineterminator="\n").encode("utf-8"))
+                self._header = False
+            if plain:
+                self._pending.append(self._pool.submit(_csv_rows, names, [part[c].to_numpy() for c in part.columns]))
+                self._drain(2 * _THREADS)  # bounded memory: a few blocks of text in flight
             else:
-                names = [str(c) for c in part.columns]
-                if self._header:  # written here: pyarrow before 23 quotes every column name
-                    self._fh.write((",".join(names) + "\n").encode("utf-8"))
-                sink = pa.BufferOutputStream()
-                options = self._csv.WriteOptions(include_header=False, quoting_style="none", batch_size=_ROWS)
-                self._csv.write_csv(pa.Table.from_arrays(arrays, names=names), sink, options)
-                self._fh.write(memoryview(sink.getvalue()))
-            self._header = False
+                self._drain(0)
+                text = part.to_csv(index=False, header=False, float_format="%.9g", lineterminator="\n")
+                self._fh.write(text.encode("utf-8"))
 
     def close(self) -> None:
-        pass
+        try:
+            self._drain(0)
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def parquet_metadata(analysis) -> dict[str, str]:
@@ -264,11 +279,13 @@ def write_timeseries(path: Path | str, analysis, fmt: str = "csv", on_block=None
     blocks = analysis.timeseries_blocks() if hasattr(analysis, "timeseries_blocks") else [analysis.timeseries]
     with open(path, "wb") as fh:
         writer = _CsvWriter(fh) if fmt == "csv" else _ParquetWriter(fh, parquet_metadata(analysis))
-        for block in blocks:
-            writer.write(block)
-            if on_block is not None:
-                on_block(block)
-        writer.close()
+        try:
+            for block in blocks:
+                writer.write(block)
+                if on_block is not None:
+                    on_block(block)
+        finally:
+            writer.close()
         fh.flush()
         os.fsync(fh.fileno())
     return path
