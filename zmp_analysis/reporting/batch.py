@@ -177,8 +177,8 @@ def expand_paths(specs, exclude_dir=None) -> list[Path]:
         elif path.is_dir():
             found = sorted(p for p in path.iterdir() if is_log_path(p) and not is_output(p))
             if not found:
-                raise FileNotFoundError(f"batch: directory {text} contains no log (*.csv, *.parquet, "
-                                        "a bag: *.mcap, *.db3, *.bag or a rosbag2 directory)")
+                raise FileNotFoundError(f"batch: directory {text} contains no *.csv, *.parquet or bag log "
+                                        "(*.mcap, *.db3, *.bag, a rosbag2 directory)")
         elif _GLOB_CHARS & set(text):
             found = sorted(Path(p) for p in glob.glob(text, recursive=True)
                            if (Path(p).is_file() or (Path(p).is_dir() and is_bag(p))) and not is_output(Path(p)))
