@@ -184,3 +184,23 @@ def test_rerun_refuses_a_directory_and_several_logs(tmp_path, capsys):
     assert main([str(LOG), str(LOG), "--rerun", str(tmp_path / "t.rrd")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "directory" in err[0] and "one LOG" in err[1]
+
+
+def test_batch_writes_one_recording_beside_each_report(tmp_path):
+    out = tmp_path / "batch"
+    push = log_path("push_default")
+    assert main(["batch", str(LOG), str(push), "--rerun", "--solver", "newton-euler", "--out", str(out)]) == 0
+    for name in ("turning_default", "push_default"):
+        path = out / name / "replay.rrd"
+        chunks = [c for c in RrdReader(path).stream().to_chunks() if c.entity_path == "/world/robot/upper"]
+        assert sum(c.num_rows for c in chunks) > 100, name
+    flags = [c for c in RrdReader(out / "turning_default" / "replay.rrd").stream().to_chunks()
+             if c.entity_path == "/flags"]
+    assert sum(c.num_rows for c in flags) == 2
+
+
+def test_batch_without_rerun_sdk_stops_before_any_output(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "rerun", None)
+    assert main(["batch", str(LOG), "--rerun", "--out", str(tmp_path / "b")]) == 2
+    assert "zmp_analysis[viz]" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()

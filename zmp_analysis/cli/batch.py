@@ -36,6 +36,11 @@ def build_parser() -> Parser:
              "(default 30)",
     )
     add_timeseries_format_option(p)
+    p.add_argument(
+        "--rerun", action="store_true",
+        help="also write each log's 3D replay as a Rerun recording, <name>/replay.rrd beside its report "
+             "(needs the viz extra; default: none)",
+    )
     return p
 
 
@@ -57,6 +62,7 @@ def run(argv) -> int:
         scheduler_timeout_s=args.scheduler_timeout if args.scheduler_timeout is not None else DEFAULT_SCHEDULER_TIMEOUT_S,
         progress=sys.stderr.isatty(),
         timeseries_format=args.timeseries_format,
+        recording=args.rerun,
         **read_options(args),
     )
     print(result.describe())

@@ -241,6 +241,7 @@ def run_batch(
     payload=None,
     topics=None,
     timeseries_format: str = "csv",
+    recording: bool = False,
 ) -> BatchResult:
     """Analyse many logs and write their reports, an ``index.html`` and a ``summary.csv``.
 
@@ -290,6 +291,10 @@ def run_batch(
         workers); CSV and Parquet logs ignore it.
     timeseries_format : {"csv", "parquet"}
         The timeseries file of every report (``timeseries.csv`` or ``timeseries.parquet``).
+    recording : bool
+        Also write each log's Rerun recording, ``<name>/replay.rrd``
+        (:data:`~zmp_analysis.reporting.report.RECORDING_FILE`; needs rerun-sdk, checked
+        before any output exists; a log analysed in chunks gets none).
 
     Returns
     -------
@@ -313,7 +318,7 @@ def run_batch(
     """
     # Long by its docstring (the batch's whole contract); the steps are _plan and _collect.
     out, files, names, options, tasks = _plan(paths, out_dir, options, jobs, scheduler, robot_path,
-                                              (aliases, strict), payload, topics, timeseries_format)
+                                              (aliases, strict), payload, topics, timeseries_format, recording)
     # A cluster is checked before anything is created: a batch that cannot
     # start leaves no empty output directory behind.
     client, own_client = dask_client(scheduler, scheduler_timeout_s) if scheduler is not None else (None, False)
@@ -349,7 +354,7 @@ def run_batch(
 
 
 def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, False), payload=None,
-          topics=None, timeseries_format="csv"):
+          topics=None, timeseries_format="csv", recording=False):
     """Check the arguments, the robot and the aliases; the output directory, the log files,
     their report names, the options and one task (``process_log``'s arguments) per log."""
     if int(jobs) != jobs or jobs < 1:
@@ -358,6 +363,10 @@ def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, F
     if os.path.lexists(out) and not out.is_dir():
         raise ZmpError(f"batch: output directory {out} exists and is not a directory")
     timeseries_file(timeseries_format)  # an unknown format fails the batch before any output exists
+    if recording:
+        from zmp_analysis.reporting.rerun import require_rerun
+
+        require_rerun()  # as must rerun-sdk for the recordings
     files = expand_paths(paths, exclude_dir=out)
     names = report_names(files)
     options = options or AnalysisOptions()
@@ -374,7 +383,7 @@ def _plan(paths, out_dir, options, jobs, scheduler, robot_path, reading=(None, F
     robot_arg = None if robot_path is None else str(Path(robot_path).resolve())
     # Absolute paths: workers of a cluster need not share the caller's cwd.
     tasks = [(str(p.resolve()), out_abs, options, robot_arg, n, aliases, bool(reading[1]), payload, topics,
-              timeseries_format)
+              timeseries_format, bool(recording))
              for p, n in zip(files, names)]
     return out, files, names, options, tasks
 

@@ -172,7 +172,7 @@ def batch_robot(robot_path, payload=None):
 
 def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_path=None, name: str | None = None,
                 aliases=None, strict: bool = False, payload=None, topics=None,
-                timeseries_format: str = "csv") -> LogOutcome:
+                timeseries_format: str = "csv", recording: bool = False) -> LogOutcome:
     """Analyse one log and write its report; errors become a failed outcome.
 
     Parameters
@@ -199,6 +199,9 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
         The topic map of a bag (ignored for CSV and Parquet logs).
     timeseries_format : {"csv", "parquet"}
         The report's timeseries file (:func:`~zmp_analysis.reporting.report.write_report`).
+    recording : bool
+        Also write the log's Rerun recording into its report directory
+        (``write_report(..., recording=True)``).
 
     Returns
     -------
@@ -216,7 +219,8 @@ def process_log(path, out_dir, options: AnalysisOptions | None = None, robot_pat
                            topics=topics)
         # Events after the report: a streamed log's timeseries is then computed once, while
         # its timeseries file is written, and the summary is the one in summary.json.
-        report = write_report(analysis, None, out_dir, name=name, timeseries_format=timeseries_format)
+        report = write_report(analysis, None, out_dir, name=name, timeseries_format=timeseries_format,
+                              recording=recording)
         summ = build_summary(analysis, analysis.events)
         return LogOutcome(
             name=name,
