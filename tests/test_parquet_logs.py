@@ -130,3 +130,11 @@ def test_convert_refuses_an_unknown_output_suffix(tmp_path, capsys):
     assert main(["convert", str(DATA / "valid_small.csv"), "--out", str(tmp_path / "x.txt")]) == 2
     assert "give a file ending in .csv, .parquet or .pq" in capsys.readouterr().err
     assert not (tmp_path / "x.txt").exists()
+
+
+def test_convert_refuses_a_directory_as_output(tmp_path, capsys):
+    (tmp_path / "d.csv").mkdir()
+    for out in (tmp_path / "d.csv", f"{tmp_path / 'new.csv'}/"):
+        assert main(["convert", str(DATA / "valid_small.csv"), "--out", str(out)]) == 2
+        assert "is a directory, not a log file" in capsys.readouterr().err
+    assert not (tmp_path / "new.csv").exists()

@@ -22,7 +22,7 @@ def build_parser() -> Parser:
     )
     p.add_argument("source", metavar="IN",
                    help="log: CSV, Parquet, or a ROS bag (rosbag2 directory, .mcap, .db3, ROS 1 .bag)")
-    p.add_argument("--out", required=True, type=Path, metavar="LOG.csv|LOG.parquet",
+    p.add_argument("--out", required=True, metavar="LOG.csv|LOG.parquet",
                    help="output log; its suffix (.csv, .parquet or .pq) chooses the format")
     p.add_argument("--topics", default=None, metavar="TOML",
                    help="topic map of a bag (docs/log_format.md; needed for a bag)")
@@ -42,10 +42,10 @@ def run(argv) -> int:
     from zmp_analysis.io import read_log, write_log
 
     out = args.out
-    if out.suffix.lower() not in _OUT_SUFFIXES:
-        raise UsageError(f"zmp-analyze convert: --out {out}: give a file ending in .csv, .parquet or .pq")
-    if os.path.isdir(out) or str(out).endswith(("/", os.sep)):
+    if os.path.isdir(out) or out.endswith(("/", os.sep)):
         raise UsageError(f"zmp-analyze convert: --out {out} is a directory, not a log file")
+    if Path(out).suffix.lower() not in _OUT_SUFFIXES:
+        raise UsageError(f"zmp-analyze convert: --out {out}: give a file ending in .csv, .parquet or .pq")
     log = read_log(args.source, **read_options(args))
     written = write_log(log, out)
     print(f"{args.source} -> {written}: {len(log)} samples, {log.duration_s:.6g} s, "

@@ -270,7 +270,9 @@ def _check_topic(topic: _Topic, label: str, min_samples: int, limits: PhysicalLi
         i = int(back[0]) + 1
         raise log_error(label, f"{where}: {kind} stamp {_stamp_s(int(stamps[i]))} of message {i + 1} is not "
                                f"after {_stamp_s(int(stamps[i - 1]))} of message {i} (stamps going "
-                               "backwards or repeated)")
+                               "backwards or repeated"
+                               + ("; stamp = \"receive\" in the topic map uses the receive times)"
+                                  if topic.header else ")"))
     for item, values in zip(topic.items, topic.values):
         bad = np.flatnonzero(~np.isfinite(np.asarray(values, dtype=np.float64)))
         if bad.size:
