@@ -278,3 +278,59 @@ def test_chunked_analysis_of_a_bag_equals_the_held_one(bags):
     # round-off of the Newton-Euler path, far below the 1e-9 m of the bag path
     diff = np.abs(zmp_y - held.timeseries["zmp_y_m"].to_numpy())
     assert diff.max() < 1e-9
+
+
+_MAP = {c.column: {"topic": c.topic, "field": c.field} for c in load_topics(TOPICS).columns}
+
+
+@pytest.mark.parametrize("change, problem", [
+    ({"rate_hz": 0}, "rate_hz must be a number > 0 [Hz], got 0"),
+    ({"stamp": "sensor"}, "stamp must be \"header\" or \"receive\", got 'sensor'"),
+    ({"wheel_left_rad_s": None}, "no table for the required column(s) [wheel_left_rad_s] (or wheel_left_deg_s"),
+    ({"roll_deg": {"topic": "/imu/data", "field": "orientation.roll"}}, "[roll_rad] and [roll_deg] both give roll_rad"),
+    ({"tau": {"topic": "/posture/tau", "field": "data"}}, "[tau]: not a log column name with a known unit suffix"),
+    ({"time_s": {"topic": "/imu/data", "field": "header.stamp.sec"}}, "[time_s]: time comes from the messages' stamps"),
+    ({"tau_Nm": {"topic": "/posture/tau", "field": "data..x"}}, "[tau_Nm]: field must be a dotted path"),
+    ({"tau_Nm": {"topic": "", "field": "data"}}, "[tau_Nm]: topic must be a topic name"),
+    ({"rate": 5}, "unknown setting 'rate'"),
+])
+def test_bad_topic_maps_name_the_table_and_the_problem(change, problem):
+    from zmp_analysis.errors import LogFormatError
+
+    document = {k: v for k, v in {**_MAP, **change}.items() if v is not None}
+    with pytest.raises(LogFormatError) as info:
+        load_topics(document)
+    assert str(info.value).startswith(f"<topic map>: {problem}"), str(info.value)
+
+
+def test_index_into_an_array_without_names(turning, tmp_path):
+    # data[1] of a Float64MultiArray (no name[]): the element at index 1; a field that is
+    # an array without an index, or a text field, is refused against the definition.
+    from bag_fixtures import _typestore, messages
+
+    log = _short(turning, 1.0)
+    typestore = _typestore("mcap")
+    Array = typestore.types["std_msgs/msg/Float64MultiArray"]
+    Layout = typestore.types["std_msgs/msg/MultiArrayLayout"]
+    records = [(t, "std_msgs/msg/Float64MultiArray", ns, Array(layout=Layout(dim=[], data_offset=0),
+                                                               data=np.array([-1.0, msg.data])))
+               if t == "/posture/tau" else (t, m, ns, msg) for t, m, ns, msg in messages(log, typestore)]
+    bag = write_records(records, tmp_path / "array", "mcap", typestore)
+    read = read_log(bag, topics={**_MAP, "tau_Nm": {"topic": "/posture/tau", "field": "data[1]"}})
+    assert read.samples["tau_Nm"].equals(log.samples["tau_Nm"])
+    from zmp_analysis.errors import LogFormatError
+
+    for field, problem in (("data", "'data' is an array; pick an element"),
+                           ("layout", "'layout' is a std_msgs/msg/MultiArrayLayout message, not a number"),
+                           ("data[x]", "has no name[] to find 'x' in")):
+        with pytest.raises(LogFormatError, match=re_escape(problem)):
+            read_log(bag, topics={**_MAP, "tau_Nm": {"topic": "/posture/tau", "field": field}})
+    with pytest.raises(LogFormatError, match=re_escape("field 'header.frame_id' (column actuator_left_m): "
+                                                       "'frame_id' is a string, not a number")):
+        read_log(bag, topics={**_MAP, "actuator_left_m": {"topic": "/joint_states", "field": "header.frame_id"}})
+
+
+def re_escape(text):
+    import re
+
+    return re.escape(text)
