@@ -271,3 +271,13 @@ def test_comparison_page(tmp_path):
     text = (out / "preview.html").read_text(encoding="utf-8")
     assert 'src="data:image/png;base64,' in text and "preview controller, preview 0 s (causal)" in text
     assert (out / "preview_zmp_y.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_right_turn_mirrors_a_left_turn():
+    # Mirror symmetry: the plant, the observer and the LQR are odd in (θ, d), so a right turn
+    # gives the left turn's roll and input with the sign flipped (to rounding, 1e-12).
+    left = simulate_core("turning", SimulationOptions(controller="preview"), PLANT, yaw_coupling_kgm2=-2.7)
+    right = simulate_core("turning", SimulationOptions(controller="preview", turn_yaw_rate_rad_s=-W), PLANT,
+                          yaw_coupling_kgm2=-2.7)
+    assert np.max(np.abs(left.roll_rad + right.roll_rad)) < 1e-12
+    assert np.max(np.abs(left.tau_Nm + right.tau_Nm)) < 1e-9

@@ -65,7 +65,7 @@ __all__ = [
     "preview_gains",
     "preview_design",
     "yaw_coupling_kgm2",
-    "bounded_lean_rad",
+    "controller_matrices",
 ]
 
 
@@ -464,37 +464,3 @@ def preview_design(params: PreviewParameters | None = None, plant: PlantParamete
         gain_margin=(lower, upper), phase_margin_deg=float(pm), phase_crossover_rad_s=wpm,
         modulus_margin=mod, stable=stable,
     )
-
-
-# ---------------------------------------------------------------------------
-# the reference: the bounded solution of the pendulum
-
-
-def bounded_lean_rad(time_s: np.ndarray, d_Nm: np.ndarray, plant: PlantParameters) -> np.ndarray:
-    """The bounded roll of ``J θ̈ − hMg θ = d(t)`` (τ ≡ 0) on a uniform grid, by quadrature.
-
-    θ(t) = −1/(2 J λ) ∫ e^{−λ|t−s|} d(s) ds with λ = √(hMg/J); ``d`` is taken
-    constant at its end values outside the grid (the integral's tails in
-    closed form). Used to check a plan, not by the controller.
-    """
-    t = np.asarray(time_s, dtype=float)
-    d = np.asarray(d_Nm, dtype=float)
-    lam = plant.unstable_pole_rad_s
-    J = plant.roll_inertia_kgm2
-    dt = float(t[1] - t[0])
-    n = len(t)
-    # causal and anti-causal first-order recursions (trapezoid in each step)
-    fwd = np.empty(n)  # ∫_{-∞}^{t} e^{−λ(t−s)} d(s) ds
-    bwd = np.empty(n)  # ∫_{t}^{∞} e^{−λ(s−t)} d(s) ds
-    e = math.exp(-lam * dt)
-    w0 = (1.0 - e) / lam
-    # exact weights for d linear on each step
-    a1 = (1.0 - e * (1.0 + lam * dt)) / (lam * lam * dt)  # weight of the far end
-    a0 = w0 - a1  # weight of the near end
-    fwd[0] = d[0] / lam
-    for i in range(1, n):
-        fwd[i] = e * fwd[i - 1] + a0 * d[i] + a1 * d[i - 1]
-    bwd[-1] = d[-1] / lam
-    for i in range(n - 2, -1, -1):
-        bwd[i] = e * bwd[i + 1] + a0 * d[i] + a1 * d[i + 1]
-    return -(fwd + bwd) / (2.0 * J * lam)
