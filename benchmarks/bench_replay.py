@@ -33,7 +33,8 @@ The trajectories for the memory series are synthetic: a constant turn
 sinusoid, built with :func:`zmp_analysis.dynamics.kinematics.from_samples` at 1 kHz.
 
 Writes the results to ``benchmarks/RESULTS_replay.md`` (``--quick``: a shorter
-run that writes only when ``--out`` is given).
+run that writes only when ``--out`` is given), keeping the section that
+``benchmarks/bench_inverse.py`` writes there.
 """
 
 from __future__ import annotations
@@ -575,7 +576,15 @@ def main(argv=None) -> int:
     ]
     for sec, ln, src in prof_rows[:10]:
         lines.append(f"| {sec * 1e3:.1f} | {sec / prof_total:.1%} | {ln} | `{src.replace('|', '/')}` |")
-    out_path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    text = "\n".join(lines) + "\n"
+    # benchmarks/bench_inverse.py writes its own section of the file: keep it.
+    begin, end = "<!-- inverse:begin", "<!-- inverse:end -->"
+    old = out_path.read_text(encoding="utf-8") if out_path.exists() else ""
+    if begin in old and end in old:
+        section = begin + old.split(begin, 1)[1].split(end, 1)[0] + end
+        first, _, body = text.partition("\n")
+        text = first + "\n\n" + section + "\n\n" + body.lstrip("\n")
+    out_path.write_text(text, encoding="utf-8")
     print(f"wrote {out_path}")
     return 0
 

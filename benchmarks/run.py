@@ -16,7 +16,9 @@ Stages (each in a fresh child process, so that its memory figures are its own):
     its first 3 s). Samples/s end to end (resampling, filter, splines, solve,
     ZMP, output frame) and of the solve alone (``Analysis.solve_seconds``).
 ``exudyn``
-    The same with ``solver="exudyn"`` (the multibody replay).
+    The same with ``solver="exudyn"`` (exudyn's inverse dynamics per sample).
+``exudyn_dynamic``
+    The same with ``solver="exudyn-dynamic"`` (the time-integrated replay).
 ``report``
     :func:`zmp_analysis.write_report` of that log (analysed once with
     Newton–Euler, events from :func:`zmp_analysis.find_events`): figures,
@@ -76,7 +78,8 @@ README = HERE / "README.md"
 README_BEGIN = "<!-- results:begin (written by benchmarks/run.py) -->"
 README_END = "<!-- results:end -->"
 
-STAGES = ("simulate", "newton_euler", "exudyn", "exudyn_parallel", "report", "batch_jobs1", "batch_jobs2")
+STAGES = ("simulate", "newton_euler", "exudyn", "exudyn_dynamic", "exudyn_parallel", "report", "batch_jobs1",
+          "batch_jobs2")
 
 #: Processes of the ``exudyn_parallel`` stage (replay_parallel of one log).
 PARALLEL_REPLAY_JOBS = 2
@@ -156,7 +159,7 @@ def _setup_simulate(cfg: dict) -> dict:
 def _setup_analyze(cfg: dict, solver: str, replay_jobs: int = 1) -> dict:
     import zmp_analysis as za
 
-    if solver == "exudyn":
+    if solver.startswith("exudyn"):
         import exudyn  # noqa: F401  (library load belongs to the baseline, not to the first call)
     robot = za.load_robot()
     log = za.read_log(LOG_PATH)
@@ -218,7 +221,7 @@ def _setup_batch(cfg: dict, jobs: int) -> dict:
     import zmp_analysis as za
 
     solver = cfg["batch_solver"]
-    if solver == "exudyn":
+    if solver.startswith("exudyn"):
         import exudyn  # noqa: F401
     work = Path(tempfile.mkdtemp(prefix="batch_", dir=cfg.get("scratch")))
     logs_dir = work / "logs"
@@ -290,6 +293,8 @@ def _setup(stage: str, cfg: dict) -> dict:
         return _setup_analyze(cfg, "newton-euler")
     if stage == "exudyn":
         return _setup_analyze(cfg, "exudyn")
+    if stage == "exudyn_dynamic":
+        return _setup_analyze(cfg, "exudyn-dynamic")
     if stage == "exudyn_parallel":
         return _setup_analyze(cfg, "exudyn", replay_jobs=PARALLEL_REPLAY_JOBS)
     if stage == "report":
@@ -650,6 +655,7 @@ STAGE_DESCRIPTIONS = {
     "simulate": "closed-loop simulation, zmp_analysis.controller.simulation.simulate('turning'), wall time per log",
     "newton_euler": "zmp_analysis.analyze(log, solver='newton-euler'), log read beforehand",
     "exudyn": "zmp_analysis.analyze(log, solver='exudyn'), log read beforehand",
+    "exudyn_dynamic": "zmp_analysis.analyze(log, solver='exudyn-dynamic'), log read beforehand",
     "exudyn_parallel": f"the same with AnalysisOptions(replay_jobs={PARALLEL_REPLAY_JOBS}): one log's replay over "
                        f"{PARALLEL_REPLAY_JOBS} processes",
     "report": "zmp_analysis.write_report(analysis, events, dir): figures, HTML, summary.json, timeseries.csv",
@@ -690,6 +696,11 @@ def add_ratios(stages: dict) -> dict:
             "newton_euler solve_samples_per_s", "exudyn solve samples/s divided by Newton–Euler solve samples/s")
         put("exudyn", "newton_euler_solve_speedup", _ratio(ne_solve, ex_solve), "exudyn solve_samples_per_s",
             "how many times more samples/s the Newton–Euler solve gives than the exudyn solve")
+    if "exudyn_dynamic" in stages:
+        put("exudyn_dynamic", "exudyn_speedup", _ratio(_get(stages, "exudyn", "samples_per_s"),
+                                                       _get(stages, "exudyn_dynamic", "samples_per_s")),
+            "exudyn_dynamic samples_per_s",
+            "exudyn (inverse dynamics) analyze samples/s divided by the time-integrated replay's")
     if "exudyn_parallel" in stages:
         put("exudyn_parallel", "speedup_vs_exudyn", _ratio(_get(stages, "exudyn_parallel", "samples_per_s"),
                                                           _get(stages, "exudyn", "samples_per_s")),
@@ -872,6 +883,9 @@ def _ratio_text(stage: str, entry: dict) -> str:
         if b:
             parts.append(f"NE solve {b}× faster")
         return "; ".join(parts)
+    if stage == "exudyn_dynamic":
+        x = v("exudyn_speedup", ".2f")
+        return f"exudyn {x}× faster" if x else ""
     if stage == "exudyn_parallel":
         x = v("speedup_vs_exudyn", ".2f")
         return f"{x}× the one-process replay" if x else ""
@@ -894,8 +908,9 @@ def _ratio_text(stage: str, entry: dict) -> str:
 STAGE_LABELS = {
     "simulate": "simulation (turning)",
     "newton_euler": "analyze, Newton–Euler",
-    "exudyn": "analyze, exudyn replay",
-    "exudyn_parallel": f"analyze, exudyn replay over {PARALLEL_REPLAY_JOBS} processes",
+    "exudyn": "analyze, exudyn (inverse dynamics)",
+    "exudyn_dynamic": "analyze, exudyn-dynamic (time integration)",
+    "exudyn_parallel": f"analyze, exudyn over {PARALLEL_REPLAY_JOBS} processes",
     "report": "write_report",
     "batch_jobs1": "run_batch, jobs=1",
     "batch_jobs2": "run_batch, jobs=2",
@@ -1076,7 +1091,7 @@ def parse_args(argv=None):
     p.add_argument("--md", type=Path, default=None,
                    help="markdown results (default benchmarks/RESULTS.md with the default --out, else beside --out)")
     p.add_argument("--stages", default=",".join(STAGES), help=f"comma-separated subset of {','.join(STAGES)}")
-    p.add_argument("--batch-solver", default="exudyn", choices=("exudyn", "newton-euler"))
+    p.add_argument("--batch-solver", default="exudyn", choices=("exudyn", "exudyn-dynamic", "newton-euler"))
     p.add_argument("--batch-copies", type=int, default=BATCH_COPIES, help="copies of each bundled log in the batch")
     p.add_argument("--min-rep-s", type=float, default=None,
                    help="shortest repetition; faster calls are repeated within one (default 0.2 s, --quick 0.05 s)")
