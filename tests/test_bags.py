@@ -334,3 +334,14 @@ def re_escape(text):
     import re
 
     return re.escape(text)
+
+
+def test_without_rosbags_a_bag_is_one_line_naming_the_extra(bags, monkeypatch, capsys):
+    # The [ros] extra is optional: without it a bag is bad input with the install hint.
+    import sys
+
+    monkeypatch.setitem(sys.modules, "rosbags.highlevel", None)
+    code = main([str(bags["mcap"]), "--topics", str(TOPICS), "--solver", "newton-euler"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "needs the rosbags package: pip install 'zmp_analysis[ros]'" in err
