@@ -336,12 +336,13 @@ def re_escape(text):
     return re.escape(text)
 
 
-def test_without_rosbags_a_bag_is_one_line_naming_the_extra(bags, monkeypatch, capsys):
+def test_without_rosbags_a_bag_is_one_line_naming_the_extra(bags, monkeypatch, capsys, tmp_path):
     # The [ros] extra is optional: without it a bag is bad input with the install hint.
     import sys
 
     monkeypatch.setitem(sys.modules, "rosbags.highlevel", None)
-    code = main([str(bags["mcap"]), "--topics", str(TOPICS), "--solver", "newton-euler"])
+    code = main([str(bags["mcap"]), "--topics", str(TOPICS), "--solver", "newton-euler", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 2 and len(err.splitlines()) == 1
     assert "needs the rosbags package: pip install 'zmp_analysis[ros]'" in err
+    assert list(tmp_path.iterdir()) == []
