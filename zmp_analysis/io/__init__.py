@@ -3,12 +3,17 @@
 The public log API::
 
     from zmp_analysis.io import read_log, write_log, LogData, PhysicalLimits
+
+``read_log`` reads CSV, Parquet (``.parquet``) and ROS bags (with ``topics=``, a
+topic map: :func:`load_topics`); ``write_log`` writes CSV or Parquet.
 """
 
 from zmp_analysis.io.blocks import BlockReader, LogStream
 from zmp_analysis.io.rawfile import MAX_LINE_BYTES, READ_BLOCK_BYTES, SNIFF_BYTES
 from zmp_analysis.io.csvtext import MAX_METADATA_CHARS
 from zmp_analysis.io.logfile import LogData, read_log, write_log
+from zmp_analysis.io.formats import log_format
+from zmp_analysis.io.topics import TopicMap, load_topics
 from zmp_analysis.io.units import (
     COLUMNS,
     MAX_ABS_ROLL_RAD,
@@ -28,6 +33,9 @@ __all__ = [
     "LogData",
     "read_log",
     "write_log",
+    "log_format",
+    "TopicMap",
+    "load_topics",
     "LogStream",
     "BlockReader",
     "PhysicalLimits",
