@@ -3,6 +3,11 @@
 Usage::
 
     python benchmarks/run.py [--quick] [--reps N] [--out PATH] [--stages a,b,...]
+    python benchmarks/run.py --e2e [--reps N] [--exudyn-reps N] [--no-hour] ...
+
+``--e2e`` times whole ``zmp-analyze LOG`` processes instead (12 s, 60 s and
+hour-long logs; the old and the new timeseries writer; marginal throughput):
+``benchmarks/bench_e2e.py``, which writes its own block of ``RESULTS.md``.
 
 Stages (each in a fresh child process, so that its memory figures are its own):
 
@@ -1015,6 +1020,11 @@ def write_markdown(results: dict, path: Path):
     notes = _notes(results)
     if notes:
         body += notes + [""]
+    import bench_e2e  # the end-to-end block (run.py --e2e) stays when the stage tables are rewritten
+
+    kept = bench_e2e.saved_block(path)
+    if kept:
+        body += [kept, ""]
     _write_atomic(path, "\n".join(body))
 
 
@@ -1115,6 +1125,11 @@ def parse_args(argv=None):
 
 
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["--e2e"]:  # whole zmp-analyze processes: benchmarks/bench_e2e.py, its options after --e2e
+        import bench_e2e
+
+        return bench_e2e.main(argv[1:])
     args = parse_args(argv)
     if args.child:
         cfg = json.loads(args.child_config)
