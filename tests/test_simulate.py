@@ -7,11 +7,13 @@ here, the closed-loop frequency response written out by hand, and the drive
 kinematics v = r (wL + wR)/2, w = r (wR - wL)/b.
 """
 
+import io
 import math
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
@@ -384,10 +386,25 @@ def test_bundled_logs_regenerate_byte_for_byte(name, robot, tmp_path):
     scenario, options = zs.BUNDLED_LOGS[name]
     out = write_log(zs.simulate(scenario, options, robot), tmp_path / name)
 
-    def strip_version(data):  # the installed package version may differ from the one that wrote the file
-        return b"\n".join(line for line in data.split(b"\n") if not line.startswith(b"# package_version:"))
+    def split(data):  # header (without the package version, which may differ) and data rows
+        lines = [line for line in data.split(b"\n") if not line.startswith(b"# package_version:")]
+        header = [line for line in lines if line.startswith(b"#")]
+        return header, [line for line in lines if not line.startswith(b"#")]
 
-    assert strip_version(out.read_bytes()) == strip_version(bundled.read_bytes())
+    (head_new, rows_new), (head_old, rows_old) = split(out.read_bytes()), split(bundled.read_bytes())
+    assert head_new == head_old and len(rows_new) == len(rows_old)
+    if rows_new == rows_old:
+        return
+    # numpy's tan (the strokes, b/2·tanθ) is vectorised per CPU: builds with AVX-512
+    # use another kernel than AVX2 ones, up to a few ulp apart. Everything else must be
+    # bit for bit; the strokes within 4 ulp.
+    new, old = pd.read_csv(io.BytesIO(b"\n".join(rows_new))), pd.read_csv(io.BytesIO(b"\n".join(rows_old)))
+    assert list(new.columns) == list(old.columns)
+    for name in new.columns:
+        if name.startswith("actuator_"):
+            np.testing.assert_array_max_ulp(new[name].to_numpy(), old[name].to_numpy(), maxulp=4)
+        else:
+            assert new[name].equals(old[name]), name
 
 
 def test_cli_friction_flags_reach_the_simulation(tmp_path):
