@@ -346,3 +346,19 @@ def test_without_rosbags_a_bag_is_one_line_naming_the_extra(bags, monkeypatch, c
     assert code == 2 and len(err.splitlines()) == 1
     assert "needs the rosbags package: pip install 'zmp_analysis[ros]'" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_slow_joint_states_on_their_own_rate_keep_the_csvs_flags(turn_in, tmp_path):
+    # Joint states at 200 Hz put onto a 1 kHz grid leave interpolation images near
+    # 400 Hz that the filter check reads as removed roll content (docs/log_format.md,
+    # one time grid); rate_hz = 200 avoids them: the grid then falls on every 5th
+    # 1 kHz sample, where the joint states are recorded and nothing is interpolated
+    # but the faster IMU and tau. ZMP compared at the grid's times; bound 1 mm as above.
+    bag = write_bag(turn_in, tmp_path / "slow_joints", "mcap", joints_every=5)
+    analysis = analyze(bag, topics={"rate_hz": 200, **_MAP}, options=OPTIONS)
+    reference = analyze(turn_in, options=OPTIONS)
+    ts, ref = analysis.timeseries, reference.timeseries
+    assert len(ts) == 1201
+    diff = np.abs(ts["zmp_y_m"].to_numpy() - np.interp(ts["time_s"], ref["time_s"], ref["zmp_y_m"]))
+    assert diff.max() < 1e-3
+    assert [k for k, _ in _flags(analysis)] == [k for k, _ in _flags(reference)]
