@@ -203,12 +203,14 @@ def test_samples_are_independent(robot):
 
 def test_parts_over_processes_equal_one_pass(robot):
     # replay_jobs=2 with inverse dynamics: two parts without warm-up (samples
-    # independent), equal to one pass to round-off as above.
+    # independent), equal to one pass to round-off as above. A 12 s log is
+    # not worth a second process by default; the test asks for parts of 2000.
     traj = _traj("turning_default.csv", robot)
-    parts = replay.plan_parts(len(traj), 2, warmup_steps=0)
+    assert replay.MIN_SAMPLES_PER_INVERSE_PART > len(traj)
+    parts = replay.plan_parts(len(traj), 2, warmup_steps=0, min_part_samples=2000)
     assert [(p.start, p.keep) for p in parts] == [(0, 0), (6000, 6000)]
     one = replay.inverse_dynamics(traj, robot)
-    two = replay.replay_parallel(traj, robot, 2, method="inverse")
+    two = replay.replay_parallel(traj, robot, 2, method="inverse", min_part_samples=2000)
     assert len(two) == len(one)
     np.testing.assert_array_equal(two["time_s"].to_numpy(), one["time_s"].to_numpy())
     for c in FORCES:

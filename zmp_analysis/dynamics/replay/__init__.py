@@ -36,6 +36,7 @@ from zmp_analysis.dynamics.replay.parallel import ReplayPart, plan_parts, replay
 from zmp_analysis.dynamics.replay.run import replay
 from zmp_analysis.dynamics.replay.settings import (
     MID_LOG_WARMUP_STEPS,
+    MIN_SAMPLES_PER_INVERSE_PART,
     MIN_SAMPLES_PER_PART,
     RESULT_COLUMNS,
     ReplaySettings,
@@ -45,6 +46,7 @@ __all__ = [
     "RESULT_COLUMNS",
     "MID_LOG_WARMUP_STEPS",
     "MIN_SAMPLES_PER_PART",
+    "MIN_SAMPLES_PER_INVERSE_PART",
     "ReplaySettings",
     "ReplayModel",
     "build_model",

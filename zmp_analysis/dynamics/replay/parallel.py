@@ -18,7 +18,12 @@ import pandas as pd
 
 from zmp_analysis.dynamics.replay.inverse import inverse_dynamics
 from zmp_analysis.dynamics.replay.run import replay
-from zmp_analysis.dynamics.replay.settings import MID_LOG_WARMUP_STEPS, MIN_SAMPLES_PER_PART, ReplaySettings
+from zmp_analysis.dynamics.replay.settings import (
+    MID_LOG_WARMUP_STEPS,
+    MIN_SAMPLES_PER_INVERSE_PART,
+    MIN_SAMPLES_PER_PART,
+    ReplaySettings,
+)
 from zmp_analysis.io.files import forking, init_worker, raise_if_interrupted, stop_processes
 
 __all__ = ["METHODS", "ReplayPart", "plan_parts", "replay_parallel"]
@@ -49,7 +54,8 @@ class ReplayPart:
     stop: int
 
 
-def plan_parts(n_samples: int, jobs: int, warmup_steps: int = MID_LOG_WARMUP_STEPS) -> list[ReplayPart]:
+def plan_parts(n_samples: int, jobs: int, warmup_steps: int = MID_LOG_WARMUP_STEPS,
+               min_part_samples: int = MIN_SAMPLES_PER_PART) -> list[ReplayPart]:
     """How :func:`replay_parallel` cuts ``n_samples`` samples for ``jobs`` processes.
 
     Parameters
@@ -62,14 +68,17 @@ def plan_parts(n_samples: int, jobs: int, warmup_steps: int = MID_LOG_WARMUP_STE
         Samples a part after the first replays before its first kept one
         (:data:`MID_LOG_WARMUP_STEPS` for the time integration, 0 for the
         inverse dynamics).
+    min_part_samples : int
+        Shortest part (:data:`MIN_SAMPLES_PER_PART` for the time integration,
+        :data:`MIN_SAMPLES_PER_INVERSE_PART` for the inverse dynamics).
 
     Returns
     -------
     list of ReplayPart
-        ``min(jobs, n_samples // MIN_SAMPLES_PER_PART)`` parts (at least one)
+        ``min(jobs, n_samples // min_part_samples)`` parts (at least one)
         of nearly equal length that keep consecutive samples. A single part
         means one replay in the calling process: ``jobs`` was 1, or the
-        trajectory is shorter than two parts of :data:`MIN_SAMPLES_PER_PART`.
+        trajectory is shorter than two parts of ``min_part_samples``.
         A caller that wants to say how a replay ran can report ``len`` of this.
 
     Raises
@@ -80,7 +89,7 @@ def plan_parts(n_samples: int, jobs: int, warmup_steps: int = MID_LOG_WARMUP_STE
     if int(jobs) != jobs or jobs < 1:
         raise ValueError(f"replay_parallel: jobs must be an integer >= 1, got {jobs!r}")
     n = int(n_samples)
-    jobs = min(int(jobs), max(1, n // MIN_SAMPLES_PER_PART))
+    jobs = min(int(jobs), max(1, n // max(1, int(min_part_samples))))
     if jobs == 1:
         return [ReplayPart(0, 0, n)]
     bounds = np.linspace(0, n, jobs + 1).round().astype(int)
@@ -134,6 +143,7 @@ def replay_parallel(
     *,
     start_method: str | None = None,
     method: str = "dynamic",
+    min_part_samples: int | None = None,
 ) -> pd.DataFrame:
     """:func:`~zmp_analysis.dynamics.replay.replay` with the trajectory cut into parts replayed side by side.
 
@@ -143,9 +153,8 @@ def replay_parallel(
     kinematics are the whole trajectory's, so the parts join seamlessly: they
     differ from one replay by the Newton tolerance (see the tests). The parts
     are those of :func:`plan_parts`: when that gives one part (``jobs`` is 1,
-    or the trajectory is shorter than two parts of
-    :data:`MIN_SAMPLES_PER_PART`) this is ``replay`` in the calling process,
-    and no worker is started.
+    or the trajectory is shorter than two parts of ``min_part_samples``)
+    this is one solve in the calling process, and no worker is started.
 
     Parameters
     ----------
@@ -164,6 +173,9 @@ def replay_parallel(
         without warm-up, ``settings`` unused). Each inverse-dynamics part
         interpolates over its own roll range, so the parts equal one solve to
         round-off.
+    min_part_samples : int, optional
+        Shortest part; default :data:`MIN_SAMPLES_PER_PART` (dynamic) or
+        :data:`MIN_SAMPLES_PER_INVERSE_PART` (inverse).
 
     Returns
     -------
@@ -172,7 +184,9 @@ def replay_parallel(
     """
     if method not in METHODS:
         raise ValueError(f"replay_parallel: method must be one of {', '.join(METHODS)}, got {method!r}")
-    parts = plan_parts(len(traj), jobs, MID_LOG_WARMUP_STEPS if method == "dynamic" else 0)
+    if min_part_samples is None:
+        min_part_samples = MIN_SAMPLES_PER_PART if method == "dynamic" else MIN_SAMPLES_PER_INVERSE_PART
+    parts = plan_parts(len(traj), jobs, MID_LOG_WARMUP_STEPS if method == "dynamic" else 0, min_part_samples)
     if len(parts) == 1:
         return _solve_one(traj, robot, settings, method, progress=progress)
     settings = settings or ReplaySettings()

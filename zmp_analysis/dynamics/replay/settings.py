@@ -11,6 +11,7 @@ __all__ = [
     "RESULT_COLUMNS",
     "MID_LOG_WARMUP_STEPS",
     "MIN_SAMPLES_PER_PART",
+    "MIN_SAMPLES_PER_INVERSE_PART",
     "ReplaySettings",
 ]
 
@@ -27,6 +28,12 @@ MID_LOG_WARMUP_STEPS = 100
 #: Shortest part worth a process of its own [samples]: below it the model
 #: build, the pre-roll and the warm-up outweigh the gain.
 MIN_SAMPLES_PER_PART = 2000
+
+#: The same for the per-sample inverse dynamics, which solves a sample about
+#: ten times faster than the time integration: a part shorter than this
+#: costs more in starting a process and sending its rows back than it saves
+#: (a 12 s log at 1 kHz took longer over two processes than in one).
+MIN_SAMPLES_PER_INVERSE_PART = 50_000
 
 #: Columns of the DataFrame returned by :func:`~zmp_analysis.dynamics.replay.replay`, in order.
 RESULT_COLUMNS = (
