@@ -481,7 +481,13 @@ def _solve_frozen(model: InverseModel, theta, q, q_t, q_tt, progress, info: dict
     pad = max(1e-6, 1e-3 * (hi - lo))
     seconds = info.setdefault("seconds", {})
     begin = time.perf_counter()
-    operator = _RollOperator(model, rows, lo - pad, hi + pad)
+    try:
+        operator = _RollOperator(model, rows, lo - pad, hi + pad)
+    except np.linalg.LinAlgError:
+        # A singular C at a node: the exact solve names the samples, if any are.
+        info["reason"] = "singular constraint Jacobian at a roll node; frozen pose solved sample by sample"
+        info["degree"] = 0
+        return None
     seconds["operator"] = time.perf_counter() - begin
     info["degree"] = operator.degree
     if not operator.converged:
