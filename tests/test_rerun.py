@@ -204,3 +204,10 @@ def test_batch_without_rerun_sdk_stops_before_any_output(monkeypatch, tmp_path, 
     assert main(["batch", str(LOG), "--rerun", "--out", str(tmp_path / "b")]) == 2
     assert "zmp_analysis[viz]" in capsys.readouterr().err
     assert not (tmp_path / "b").exists()
+
+
+def test_a_log_analysed_in_chunks_gets_a_notice_not_a_recording(tmp_path, capsys):
+    path = tmp_path / "t.rrd"
+    assert main([str(LOG), "--rerun", str(path), "--chunk-samples", "6000", "--solver", "newton-euler",
+                 "--out", str(tmp_path / "r")]) == 0
+    assert not path.exists() and "no Rerun recording" in capsys.readouterr().err

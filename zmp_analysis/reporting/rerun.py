@@ -37,11 +37,11 @@ import numpy as np
 
 from zmp_analysis.errors import ZmpError
 from zmp_analysis.model.mass import BODIES
-from zmp_analysis.reporting.scene import CONTACTS, FORCE_SCALE_M_PER_N, build_scene
+from zmp_analysis.reporting.scene import CONTACTS, FORCE_SCALE_M_PER_N, build_scene, frame_indices
 
 __all__ = ["DEFAULT_RATE_HZ", "EXTRA", "BODY_COLORS", "require_rerun", "write_recording"]
 
-#: Frames per second of the recording: a 12 s log at 100 Hz is 1,201 frames (about 1 MB).
+#: Frames per second of the recording (about: every k-th sample of the analysis grid).
 DEFAULT_RATE_HZ = 100.0
 
 #: The package extra that installs rerun-sdk.
@@ -143,9 +143,13 @@ def _send_dynamic(rec, rr, analysis, scene, idx) -> None:
 
 
 def _log_flags(rec, rr, events) -> None:
-    for flag in events.flags_by_severity():
-        rec.set_time("time", duration=float(flag.time_s))
-        rec.log("flags", rr.TextLog(f"{flag.kind} at {flag.time_s:.3f} s: {flag.message}", level="WARN"))
+    flags = sorted((f for f in events.flags_by_severity() if np.isfinite(f.time_s)), key=lambda f: f.time_s)
+    if not flags:
+        return
+    # as columns: on the log's timeline only (rec.log would add the wall-clock log_time)
+    rec.send_columns("flags", indexes=[rr.TimeColumn("time", duration=[f.time_s for f in flags])],
+                     columns=rr.TextLog.columns(text=[f"{f.kind} at {f.time_s:.3f} s: {f.message}" for f in flags],
+                                                level=["WARN"] * len(flags)))
 
 
 def write_recording(analysis, events, path, rate_hz: float = DEFAULT_RATE_HZ) -> Path:
@@ -178,8 +182,6 @@ def write_recording(analysis, events, path, rate_hz: float = DEFAULT_RATE_HZ) ->
     path = Path(path)
     events = analysis.events if events is None else events
     scene = build_scene(analysis, rate_hz=rate_hz)
-    from zmp_analysis.reporting.scene import frame_indices
-
     idx = frame_indices(analysis.trajectory.time_s, rate_hz)
     has_tau = "tau_Nm" in analysis.timeseries.columns
     path.parent.mkdir(parents=True, exist_ok=True)
