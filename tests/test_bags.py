@@ -57,8 +57,9 @@ def _flags(analysis):
 def _check_same_analysis(bag, reference, flags: int):
     # The bag holds the CSV's samples: header stamps are time_s in whole nanoseconds
     # (the CSV's times come back to within 2e-15 s) and the roll goes through a
-    # quaternion and atan2 (1e-17 rad). 1e-9 m is the bound the issue sets; anything
-    # lost on the bag path (a sample, a sign, a joint swapped) moves the ZMP by mm.
+    # quaternion and atan2 (1e-17 rad), which move the ZMP by ~1e-12 m. 1e-9 m leaves
+    # room for that round-off, while anything lost on the bag path (a sample, a sign,
+    # a joint swapped) moves the ZMP by millimetres.
     ts, ref = bag.timeseries, reference.timeseries
     assert len(ts) == len(ref)
     for column in ("zmp_y_m", "zmp_x_m", "margin_m"):
@@ -111,9 +112,10 @@ def test_slow_topic_is_resampled_within_a_millimetre(every, turn_in, tmp_path):
     # One topic at 200 Hz (every 5th sample), the others at 1 kHz: the grid is the
     # fast topics' stamps and the slow topic's fields are interpolated linearly
     # between samples 5 ms apart. Below the 5 Hz cutoff that is off by at most
-    # (pi f dt)^2/2 of a component's amplitude (0.3 %); the issue's bound on the
-    # ZMP is 1 mm. (The joint states carry the strokes the model's roll comes
-    # from, so their rate matters more than the IMU's.)
+    # (pi f dt)^2/2 of a component's amplitude (0.3 %), so the ZMP stays well within
+    # 1 mm of the CSV's, a tenth of the 10 mm overshoot threshold. (The joint states
+    # carry the strokes the model's roll comes from, so their rate matters more than
+    # the IMU's.)
     bag = write_bag(turn_in, tmp_path / "slow", "mcap", **every)
     analysis = analyze(bag, topics=TOPICS, options=OPTIONS)
     reference = analyze(turn_in, options=OPTIONS)
@@ -353,7 +355,7 @@ def test_slow_joint_states_on_their_own_rate_keep_the_csvs_flags(turn_in, tmp_pa
     # 400 Hz that the filter check reads as removed roll content (docs/log_format.md,
     # one time grid); rate_hz = 200 avoids them: the grid then falls on every 5th
     # 1 kHz sample, where the joint states are recorded and nothing is interpolated
-    # but the faster IMU and tau. ZMP compared at the grid's times; bound 1 mm as above.
+    # but the faster IMU and tau. ZMP compared at the grid's times, within 1 mm as above.
     bag = write_bag(turn_in, tmp_path / "slow_joints", "mcap", joints_every=5)
     analysis = analyze(bag, topics={"rate_hz": 200, **_MAP}, options=OPTIONS)
     reference = analyze(turn_in, options=OPTIONS)
