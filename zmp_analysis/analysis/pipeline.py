@@ -378,9 +378,9 @@ def analyze(
     solver: str | None = None,
     aliases=None,
     strict: bool = False,
+    topics=None,
     min_samples: int = 10,
     chunk_samples: int | None = None,
-    topics=None,
     progress: Callable[[float], object] | None = None,
 ) -> Analysis:
     """Replay a log and compute reaction forces, ZMP and margin.
@@ -405,12 +405,12 @@ def analyze(
     strict : bool
         Reading a path: refuse unknown columns and aliases naming no column
         (default: dropped and ignored, with a notice on stderr).
-    min_samples : int
-        Fewest samples a log read from a path may have [-].
     topics : path-like, mapping or TopicMap, optional
         The topic map of a bag (a rosbag2 directory, ``.mcap``, ``.db3`` or
         ROS 1 ``.bag``; :func:`~zmp_analysis.io.bags.read_bag`); ignored for
         CSV and Parquet logs. A bag or a Parquet log is read whole.
+    min_samples : int
+        Fewest samples a log read from a path may have [-].
     chunk_samples : int, optional
         Stream the log in chunks of this many kept samples (a log of at most
         that many grid samples is one chunk, held). Default: one chunk, or

@@ -239,8 +239,8 @@ def read_options(args) -> dict:
     A bad alias file or topic map is a :class:`~zmp_analysis.errors.LogFormatError` naming it.
     """
     from zmp_analysis.io.rules import load_aliases
-
     from zmp_analysis.io.topics import load_topics
+
     aliases = None if args.aliases is None else load_aliases(args.aliases, args.aliases)
     topics = None if getattr(args, "topics", None) is None else load_topics(args.topics)
     return {"aliases": aliases, "strict": bool(args.strict), "topics": topics}
