@@ -251,3 +251,31 @@ def test_chunked_analysis_equals_one_pass(robot):
     kinematic = np.abs(ts["newton-euler"][1]["zmp_y_m"] - ts["newton-euler"][0]["zmp_y_m"]).max()
     chunked = np.abs(ts["exudyn"][1]["zmp_y_m"] - ts["exudyn"][0]["zmp_y_m"]).max()
     assert chunked <= kinematic + 1e-12, (chunked, kinematic)
+
+
+def test_mirror_image_log_gives_mirror_image_forces(robot):
+    # Reflection y -> -y of the turning log (roll, its rate, τ and the yaw
+    # negated through the swapped wheel rates and strokes): the ZMP must be
+    # mirrored and the front normal forces exchanged. The model is symmetric
+    # and the roll interpolant's nodes are too, so round-off only: 1e-10 m and
+    # 1e-8 N on ~200 N.
+    from zmp_analysis.io.logfile import LogData
+
+    log = za.read_log(LOGS / "turning_default.csv")
+    df = log.samples.copy()
+    for col in df.columns:
+        if col in ("roll_rad", "roll_rate_rad_s", "tau_Nm") or col.startswith("true_roll") or col in (
+                "true_yaw_rate_rad_s", "true_tau_friction_Nm", "true_force_lateral_N"):
+            df[col] = -df[col]
+    for left, right in (("wheel_left_rad_s", "wheel_right_rad_s"), ("actuator_left_m", "actuator_right_m")):
+        if left in df.columns:
+            df[left], df[right] = log.samples[right].to_numpy(), log.samples[left].to_numpy()
+    mirrored = LogData(df, dict(log.metadata), None)
+    a = replay.inverse_dynamics(kinematics.prescribe(log, robot, cutoff_hz=5.0).slice(3000, 6000), robot)
+    b = replay.inverse_dynamics(kinematics.prescribe(mirrored, robot, cutoff_hz=5.0).slice(3000, 6000), robot)
+    za_, zb = zmp.zmp_frame(a), zmp.zmp_frame(b)
+    assert np.abs(za_["zmp_y_m"]).max() > 1e-3  # the ZMP does move sideways
+    np.testing.assert_allclose(zb["zmp_y_m"], -za_["zmp_y_m"], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b["fz_left_N"], a["fz_right_N"], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(b["fz_rear_N"], a["fz_rear_N"], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(b["tau_id_Nm"], -a["tau_id_Nm"], rtol=0, atol=1e-8)
