@@ -364,3 +364,20 @@ def test_slow_joint_states_on_their_own_rate_keep_the_csvs_flags(turn_in, tmp_pa
     diff = np.abs(ts["zmp_y_m"].to_numpy() - np.interp(ts["time_s"], ref["time_s"], ref["zmp_y_m"]))
     assert diff.max() < 1e-3
     assert [k for k, _ in _flags(analysis)] == [k for k, _ in _flags(reference)]
+
+
+@pytest.mark.parametrize("name, make", [
+    ("empty.bag", lambda p: p.write_bytes(b"")),
+    ("text.mcap", lambda p: p.write_text("time_s,roll_rad\n0,0\n")),
+    ("random.db3", lambda p: p.write_bytes(bytes(range(256)) * 20)),
+    ("bad_yaml", lambda p: (p.mkdir(), (p / "metadata.yaml").write_text("rosbag2_bagfile_information: ["))),
+])
+def test_what_is_no_bag_is_one_line(tmp_path, name, make):
+    from zmp_analysis.errors import LogFormatError
+
+    path = tmp_path / name
+    make(path)
+    with pytest.raises(LogFormatError) as info:
+        read_log(path, topics=TOPICS)
+    text = str(info.value)
+    assert text.startswith(f"{path}: cannot read the bag, truncated or corrupt?") and "\n" not in text, text

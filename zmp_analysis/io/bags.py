@@ -356,8 +356,8 @@ def read_bag(path: str | os.PathLike, topics, *, min_samples: int = 10,
     bag = Path(label)
     if not os.path.lexists(bag):
         raise log_error(label, "file not found")
-    reader = _open_reader(bag, label)
     try:
+        reader = _open_reader(bag, label)
         reader.open()
     except LogFormatError:
         raise
