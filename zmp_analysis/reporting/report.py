@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from concurrent.futures import wait
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,8 @@ from zmp_analysis.io.files import atomic_dir, write_synced
 from zmp_analysis.analysis.events import Events
 from zmp_analysis.reporting.summary import build_summary
 from zmp_analysis.reporting.html import render_report
-from zmp_analysis.reporting.timeseries_file import TIMESERIES_FORMATS, timeseries_file, write_timeseries
+from zmp_analysis.reporting.timeseries_file import (TIMESERIES_FORMATS, timeseries_file, write_timeseries,
+                                                     write_timeseries_in_background)
 
 __all__ = ["MAX_PLOT_POINTS", "RECORDING_FILE", "REPORT_FILES", "TIMESERIES_FORMATS", "decimate", "PlotRows",
            "report_files", "report_name", "safe_name", "write_report"]
@@ -162,7 +164,8 @@ def _fill(directory: Path, analysis, events: Events | None, summ: dict | None, r
 
     The timeseries file comes first: a streamed analysis computes its
     timeseries while it is written (and then has the columns the events and
-    the summary read); its figures get the rows :class:`PlotRows` keeps.
+    the summary read); its figures get the rows :class:`PlotRows` keeps. A
+    held one's file is written on other threads while the figures are drawn.
     """
     # Imported here, not at the top: figures draws its curves through this module's decimate.
     from zmp_analysis.reporting import figures as fig
@@ -172,30 +175,40 @@ def _fill(directory: Path, analysis, events: Events | None, summ: dict | None, r
     streamed = getattr(analysis, "streamed", False)
     plot = PlotRows(analysis.n_samples) if streamed else None
     ts_name = timeseries_file(timeseries_format)
-    write_timeseries(directory / ts_name, analysis, timeseries_format, on_block=None if plot is None else plot.add)
-    if events is None:
-        events = analysis.events
-    if summ is None:
-        summ = build_summary(analysis, events)
-    summ = {**summ, "timeseries_file": ts_name}
-    drawn = analysis.with_timeseries(plot.frame()) if streamed else analysis
-    ts = drawn.timeseries
-    threshold = float(events.parameters["overshoot_threshold_m"])
-    figures = {
-        "zmp": fig.fig_zmp(ts, events, threshold),
-        "forces": fig.fig_forces(ts, events),
-        "roll": fig.fig_roll(ts, events),
-        "support": fig.fig_support(drawn, events, threshold),
-        "margin": fig.fig_margin(ts, events),
-    }
-    check = getattr(analysis, "filter_check", None)
-    if check is not None:
-        figures["spectrum"] = fig.fig_spectrum(check, float(events.parameters.get("filtered_threshold_m", 0.005)))
-    for key, data in figures.items():
-        write_synced(directory / f"{key}.png", data)
-    poses = snapshots(analysis, events)  # none for a streamed analysis: it holds no trajectory
-    if recording and not streamed:
-        write_recording(analysis, events, directory / RECORDING_FILE)
+    if streamed:
+        write_timeseries(directory / ts_name, analysis, timeseries_format, on_block=plot.add)
+        writing = None
+    else:  # held: the file is written on threads of its own while the figures are drawn
+        writing = write_timeseries_in_background(directory / ts_name, analysis, timeseries_format)
+    try:
+        if events is None:
+            events = analysis.events
+        if summ is None:
+            summ = build_summary(analysis, events)
+        summ = {**summ, "timeseries_file": ts_name}
+        drawn = analysis.with_timeseries(plot.frame()) if streamed else analysis
+        ts = drawn.timeseries
+        threshold = float(events.parameters["overshoot_threshold_m"])
+        figures = {
+            "zmp": fig.fig_zmp(ts, events, threshold),
+            "forces": fig.fig_forces(ts, events),
+            "roll": fig.fig_roll(ts, events),
+            "support": fig.fig_support(drawn, events, threshold),
+            "margin": fig.fig_margin(ts, events),
+        }
+        check = getattr(analysis, "filter_check", None)
+        if check is not None:
+            figures["spectrum"] = fig.fig_spectrum(check, float(events.parameters.get("filtered_threshold_m", 0.005)))
+        for key, data in figures.items():
+            write_synced(directory / f"{key}.png", data)
+        poses = snapshots(analysis, events)  # none for a streamed analysis: it holds no trajectory
+        if recording and not streamed:
+            write_recording(analysis, events, directory / RECORDING_FILE)
+    finally:
+        if writing is not None:
+            wait([writing])  # the writer is done with the directory, whatever happened here
+    if writing is not None:
+        writing.result()
     write_synced(directory / "summary.json", json.dumps(summ, indent=2, allow_nan=False) + "\n")
     write_synced(directory / "report.html", render_report(analysis, events, summ, figures, snapshots=poses))
 

@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["TIMESERIES_FORMATS", "parquet_metadata", "round_9g", "timeseries_file", "write_timeseries"]
+__all__ = ["TIMESERIES_FORMATS", "parquet_metadata", "round_9g", "timeseries_file", "write_timeseries",
+           "write_timeseries_in_background"]
 
 #: Formats of the timeseries file (``--timeseries-format``); the first is the default.
 TIMESERIES_FORMATS = ("csv", "parquet")
@@ -180,6 +181,18 @@ def _csv_rows(names: list[str], columns: list[np.ndarray]) -> bytes:
 _THREADS = max(1, min(2, os.cpu_count() or 1))
 
 
+class _Columns:
+    """A block's columns as numpy arrays, taken in the thread that owns the frame (the writers
+    then touch no pandas object); ``frame`` kept for column types only pandas prints."""
+
+    def __init__(self, block: pd.DataFrame) -> None:
+        self.names = [str(c) for c in block.columns]
+        self.arrays = [block[c].to_numpy() for c in block.columns]
+        self.plain = all(x.dtype.kind in "fbiu" for x in self.arrays)
+        self.frame = None if self.plain else block
+        self.rows = len(block)
+
+
 class _CsvWriter:
     """``timeseries.csv`` through pyarrow's CSV writer, :data:`_ROWS` rows at a time formatted
     on :data:`_THREADS` threads and written in order (other column types through pandas)."""
@@ -197,22 +210,19 @@ class _CsvWriter:
         while len(self._pending) > keep:
             self._fh.write(self._pending.popleft().result())
 
-    def write(self, block: pd.DataFrame) -> None:
-        names = [str(c) for c in block.columns]
-        plain = all(block[c].dtype.kind in "fbiu" for c in block.columns)
-        for row in range(0, len(block), _ROWS):
-            part = block.iloc[row:row + _ROWS]
-            if self._header:  # written here: pyarrow before 23 quotes every column name
-                self._drain(0)
-                self._fh.write((",".join(names) + "\n").encode("utf-8") if plain else
-                               part.iloc[:0].to_csv(index=False, lineterminator="\n").encode("utf-8"))
-                self._header = False
-            if plain:
-                self._pending.append(self._pool.submit(_csv_rows, names, [part[c].to_numpy() for c in part.columns]))
+    def write(self, block: _Columns) -> None:
+        if self._header:  # written here: pyarrow before 23 quotes every column name
+            self._fh.write((",".join(block.names) + "\n").encode("utf-8"))
+            self._header = False
+        for row in range(0, block.rows, _ROWS):
+            if block.plain:
+                part = [x[row:row + _ROWS] for x in block.arrays]
+                self._pending.append(self._pool.submit(_csv_rows, block.names, part))
                 self._drain(2 * _THREADS)  # bounded memory: a few blocks of text in flight
             else:
                 self._drain(0)
-                text = part.to_csv(index=False, header=False, float_format="%.9g", lineterminator="\n")
+                text = block.frame.iloc[row:row + _ROWS].to_csv(index=False, header=False, float_format="%.9g",
+                                                                lineterminator="\n")
                 self._fh.write(text.encode("utf-8"))
 
     def close(self) -> None:
@@ -246,11 +256,14 @@ class _ParquetWriter:
         self._metadata = metadata
         self._writer = None
 
-    def write(self, block: pd.DataFrame) -> None:
+    def write(self, block: _Columns) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        table = pa.Table.from_pandas(block, preserve_index=False)
+        if block.plain:
+            table = pa.Table.from_arrays([pa.array(x) for x in block.arrays], names=block.names)
+        else:
+            table = pa.Table.from_pandas(block.frame, preserve_index=False)
         table = table.replace_schema_metadata(self._metadata)
         if self._writer is None:
             self._writer = pq.ParquetWriter(self._fh, table.schema)
@@ -259,6 +272,26 @@ class _ParquetWriter:
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
+
+
+def _write(path: Path, blocks, fmt: str, metadata: dict[str, str] | None, on_block=None) -> Path:
+    """Write the blocks (DataFrames) to ``path``, flushed to disk; ``on_block(frame)`` after each."""
+    with open(path, "wb") as fh:
+        writer = _CsvWriter(fh) if fmt == "csv" else _ParquetWriter(fh, metadata)
+        try:
+            for block in blocks:
+                writer.write(block if isinstance(block, _Columns) else _Columns(block))
+                if on_block is not None:
+                    on_block(block)
+        finally:
+            writer.close()
+        fh.flush()
+        os.fsync(fh.fileno())
+    return path
+
+
+def _blocks(analysis):
+    return analysis.timeseries_blocks() if hasattr(analysis, "timeseries_blocks") else [analysis.timeseries]
 
 
 def write_timeseries(path: Path | str, analysis, fmt: str = "csv", on_block=None) -> Path:
@@ -275,17 +308,29 @@ def write_timeseries(path: Path | str, analysis, fmt: str = "csv", on_block=None
         Called with each block after it is written (the report's plot rows).
     """
     timeseries_file(fmt)  # refuses an unknown format before anything is written
-    path = Path(path)
-    blocks = analysis.timeseries_blocks() if hasattr(analysis, "timeseries_blocks") else [analysis.timeseries]
-    with open(path, "wb") as fh:
-        writer = _CsvWriter(fh) if fmt == "csv" else _ParquetWriter(fh, parquet_metadata(analysis))
-        try:
-            for block in blocks:
-                writer.write(block)
-                if on_block is not None:
-                    on_block(block)
-        finally:
-            writer.close()
-        fh.flush()
-        os.fsync(fh.fileno())
-    return path
+    return _write(Path(path), _blocks(analysis), fmt, parquet_metadata(analysis) if fmt == "parquet" else None,
+                  on_block)
+
+
+def write_timeseries_in_background(path: Path | str, analysis, fmt: str = "csv"):
+    """:func:`write_timeseries` of a held analysis on a thread of its own: a ``Future`` of the path.
+
+    The columns are taken here, in the caller's thread, so the writer shares no
+    pandas object with it; the caller draws the figures meanwhile and must wait
+    for the result before the report is complete. A streamed analysis (computed
+    while written) is written here and now.
+    """
+    from concurrent.futures import Future, ThreadPoolExecutor
+
+    timeseries_file(fmt)
+    metadata = parquet_metadata(analysis) if fmt == "parquet" else None
+    if getattr(analysis, "streamed", False):
+        done = Future()
+        done.set_result(_write(Path(path), _blocks(analysis), fmt, metadata))
+        return done
+    blocks = [_Columns(b) for b in _blocks(analysis)]
+    pool = ThreadPoolExecutor(1, thread_name_prefix="timeseries-file")
+    try:
+        return pool.submit(_write, Path(path), blocks, fmt, metadata)
+    finally:
+        pool.shutdown(wait=False)
