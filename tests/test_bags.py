@@ -218,8 +218,9 @@ def test_cli_run_on_a_bag_shows_its_source_in_the_report(turning, tmp_path, caps
 
 
 def test_batch_over_a_folder_of_bags(turning, tmp_path):
-    # A folder holding a rosbag2 directory, a ROS 1 bag and a CSV: three logs found;
-    # the two bags analysed give the CSV's analysis (to 1e-9 m, as above).
+    # A folder holding a rosbag2 directory, a ROS 1 bag and a CSV: three logs found; a
+    # batch over the rosbag2 directory (one report, to keep the test short; the ROS 1
+    # bag's analysis is test_bag_analyses_to_the_csv_zmp's) gives the CSV's analysis.
     log = _short(turning)
     folder = tmp_path / "day"
     folder.mkdir()
@@ -231,9 +232,8 @@ def test_batch_over_a_folder_of_bags(turning, tmp_path):
     (folder / "notes.txt").write_text("not a log")
     assert sorted(p.name for p in expand_paths(folder)) == ["evening.csv", "morning", "noon.bag"]
     assert [p.name for p in expand_paths(str(folder / "m*"))] == ["morning"]
-    result = run_batch([folder / "morning", folder / "noon.bag"], tmp_path / "out", options=OPTIONS,
-                       topics=TOPICS, progress=False)
-    assert result.n_ok == 2, result.describe()
+    result = run_batch(str(folder / "m*"), tmp_path / "out", options=OPTIONS, topics=TOPICS, progress=False)
+    assert result.n_ok == 1 and result.outcomes[0].name == "morning", result.describe()
     reference = analyze(log, options=OPTIONS).timeseries["zmp_y_m"]
     for o in result.outcomes:
         assert abs(o.summary["zmp_y_m"]["max"] - reference.max()) < 1e-9
