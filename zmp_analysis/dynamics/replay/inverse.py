@@ -78,7 +78,7 @@ FROZEN_POSE_TOLERANCE_N = 1e-6
 _BLOCK = 512
 
 #: Chebyshev degrees tried for the frozen-pose operator, in turn.
-_DEGREES = (16, 24, 32, 48, 64)
+_DEGREES = (12, 16, 24, 32, 48, 64)
 
 #: Largest last coefficient of the interpolant relative to its largest one
 #: for it to count as converged (double round-off is ~1e-16 per entry).
