@@ -41,11 +41,11 @@ def build_parser() -> Parser:
     p.add_argument("logs", nargs="+", metavar="LOG",
                    help="log file(s): CSV, Parquet, or a ROS bag (rosbag2 directory, .mcap, .db3, "
                         "ROS 1 .bag; with --topics)")
-    add_analysis_options(p)
     from zmp_analysis import __version__
 
     p.add_argument("--version", action="version", version=f"zmp-analyze {__version__}",
                    help="print the installed version and exit")
+    add_analysis_options(p)
     p.add_argument(
         "--chunk-samples", type=positive_int, default=None, metavar="N",
         help="analyse in chunks of N samples in bounded memory (default: automatically for a "
