@@ -6,7 +6,9 @@ On one analysis of ``turning_default`` (held in memory), in one process:
 ``write_report`` with and without its pose snapshots, interleaved run by run
 (the machine is shared: interleaving spreads its load over both); the
 snapshots alone; ``write_recording`` at 100 Hz and its file size; the URDF
-export. Writes ``benchmarks/RESULTS_viz.md``. Measures only.
+export; and the whole command ``zmp-analyze logs/turning_default.csv`` (default
+solver, one process each) with and without the snapshots, interleaved. Writes
+``benchmarks/RESULTS_viz.md``. Measures only.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import datetime
 import os
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,6 +30,29 @@ from zmp_analysis.model.urdf import write_urdf
 from zmp_analysis.reporting.rerun import DEFAULT_RATE_HZ, write_recording
 
 HERE = Path(__file__).resolve().parent
+
+#: One run of the command in a fresh process; prints its CPU seconds, and write_report's.
+_CLI = """
+import resource, sys, tempfile, time
+import zmp_analysis.reporting.report as report
+import zmp_analysis.reporting.snapshots as snapshots
+if sys.argv[1] == "without":
+    snapshots.snapshots = lambda *a: []
+original, spent = report.write_report, []
+def timed(*a, **k):
+    t = time.process_time(); out = original(*a, **k); spent.append(time.process_time() - t); return out
+report.write_report = timed
+from zmp_analysis.cli import main
+assert main([sys.argv[2], "--out", tempfile.mkdtemp(), "--replay-jobs", "1"]) == 0
+u = resource.getrusage(resource.RUSAGE_SELF)
+print(u.ru_utime + u.ru_stime, spent[0])
+"""
+
+
+def _cli(mode: str) -> tuple[float, float]:
+    out = subprocess.run([sys.executable, "-c", _CLI, mode, str(log_path("turning_default"))], capture_output=True,
+                         text=True, check=True).stdout.split()
+    return float(out[-2]), float(out[-1])
 
 
 def _timed(fn) -> tuple[float, float]:
@@ -56,6 +82,10 @@ def main() -> None:
     snaps = [_timed(lambda: real(analysis, events)) for _ in range(args.repeat)]
     rrd = Path(tempfile.mkdtemp()) / "t.rrd"
     recs = [_timed(lambda: write_recording(analysis, events, rrd)) for _ in range(args.repeat)]
+    cli = {"without": [], "with": []}
+    for _ in range(args.repeat):
+        for mode in ("without", "with"):
+            cli[mode].append(_cli(mode))
     urdfs = [_timed(lambda: write_urdf(analysis.robot, Path(tempfile.mkdtemp()) / "u")) for _ in range(args.repeat)]
 
     def row(label, runs):
@@ -84,6 +114,13 @@ def main() -> None:
         row(f"the snapshots alone ({len(real(analysis, events))})", snaps),
         row(f"`write_recording` at {DEFAULT_RATE_HZ:g} Hz ({rrd.stat().st_size / 1e6:.2f} MB)", recs),
         row("`write_urdf`", urdfs),
+        "",
+        "`zmp-analyze logs/turning_default.csv` (default solver), one fresh process per run, CPU seconds:",
+        "",
+        "| snapshots | whole command, median | its `write_report`, median | whole command, each run |",
+        "|---|---|---|---|",
+        *[f"| {mode} | {statistics.median(c for c, _ in runs):.2f} | {statistics.median(w for _, w in runs):.2f} | "
+          f"{' '.join(f'{c:.2f}' for c, _ in runs)} |" for mode, runs in cli.items()],
         "",
         f"With its snapshots the report takes {cpu(times['with']) / cpu(times['without']):.2f} times the CPU "
         "time it takes without them (medians).",
