@@ -188,3 +188,18 @@ def test_unknown_format_is_refused_before_writing(analysis, short_log, tmp_path,
     err = capsys.readouterr().err
     assert code == 2 and "--timeseries-format" in err and "Traceback" not in err
     assert not (tmp_path / "cli").exists()
+
+
+def test_figure_failure_while_the_file_is_written_leaves_no_report(analysis, tmp_path, monkeypatch):
+    # A held analysis's file is written on other threads while the figures
+    # are drawn: a failing figure must still leave no report and no temporary
+    # directory (the writer is waited for before the directory is removed).
+    from zmp_analysis.reporting import figures
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("figure failed (simulated)")
+
+    monkeypatch.setattr(figures, "fig_zmp", broken)
+    with pytest.raises(RuntimeError, match="simulated"):
+        write_report(analysis, analysis.events, tmp_path)
+    assert list(tmp_path.iterdir()) == []
