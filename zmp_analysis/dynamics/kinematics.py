@@ -73,7 +73,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy import signal
-from scipy.interpolate import make_interp_spline
+from scipy.interpolate import BSpline, make_interp_spline
 
 from zmp_analysis.dynamics import jets
 from zmp_analysis.io.units import GAP_REFERENCE_CUTOFF_HZ
@@ -266,23 +266,37 @@ def _lowpass(x: np.ndarray, dt_s: float, cutoff_hz: float) -> np.ndarray:
 
 def _spline(grid: np.ndarray, samples: np.ndarray):
     """Interpolating spline of degree :data:`SPLINE_DEGREE` (not-a-knot ends)
-    of ``samples - samples[0]``.
+    of ``samples - samples[0]``; ``samples`` is (n,) or (n, m), one signal per column.
 
     Its derivatives are those of the samples' spline; leaving out the first
     value keeps a constant signal's derivatives exactly zero (the spline's
     coefficients carry the round-off of the values they interpolate, which
     its second derivative amplifies by ~1/h² at the ends). A grid too short
     for the degree (fewer than ``SPLINE_DEGREE + 1`` points) gets the cubic.
+    Signals on one grid share its collocation matrix: solved together, each
+    column's coefficients are those of its own spline, bit for bit, at a
+    fraction of the cost.
     """
     degree = SPLINE_DEGREE if grid.size > SPLINE_DEGREE else 3
     return make_interp_spline(grid, samples - samples[0], k=degree)
 
 
-def _integral(grid: np.ndarray, samples: np.ndarray) -> np.ndarray:
-    """Integral of the spline of ``samples`` from the first grid point, on the grid."""
-    anti = _spline(grid, samples).antiderivative()
-    values = anti(grid)
-    return values - values[0] + samples[0] * (grid - grid[0])
+def _columns(values: np.ndarray) -> list[np.ndarray]:
+    """The columns of an (n, m) array, each contiguous."""
+    return list(np.ascontiguousarray(values.T))
+
+
+def _integrals(grid: np.ndarray, *signals: np.ndarray, spline=None) -> list[np.ndarray]:
+    """Integral of the spline of each signal from the first grid point, on the grid.
+
+    ``spline`` is the signals' spline when the caller already has it
+    (:func:`_spline` of the signals as columns).
+    """
+    samples = np.column_stack(signals)
+    if spline is None:
+        spline = _spline(grid, samples)
+    values = spline.antiderivative()(grid)
+    return _columns(values - values[0] + samples[0] * (grid - grid[0])[:, None])
 
 
 def median_grid(time_s: np.ndarray) -> tuple[np.ndarray, float]:
@@ -389,14 +403,16 @@ def _smoothed(t: np.ndarray, signals: dict, grid: np.ndarray, dt: float, cutoff_
     return {k: _lowpass(x, dt, cutoff_hz) for k, x in on_grid.items()}
 
 
-def _jet(grid: np.ndarray, samples: np.ndarray) -> jets.Jet:
-    """The samples with the first and second derivatives of their spline."""
-    spline = _spline(grid, samples)
-    return jets.Jet(samples, spline(grid, 1), spline(grid, 2))
+def _jets(grid: np.ndarray, signals: dict, names: tuple[str, ...]):
+    """The signals ``names`` with the first and second derivatives of their splines, and that spline."""
+    spline = _spline(grid, np.column_stack([signals[k] for k in names]))
+    first, second = _columns(spline(grid, 1)), _columns(spline(grid, 2))
+    return {k: jets.Jet(signals[k], d, dd) for k, d, dd in zip(names, first, second)}, spline
 
 
 def _roll_and_strokes(signals: dict, grid: np.ndarray, track_m: float):
-    """Roll jet that drives the model, the antisymmetric stroke jet ``(s_L − s_R)/2`` and the common part [m].
+    """Jets of the wheel speeds, roll jet that drives the model, the antisymmetric stroke jet
+    ``(s_L − s_R)/2``, the common part [m], and the spline of the wheel speeds (last two columns).
 
     From the logged strokes when ``signals`` has them (``sl``, ``sr``): roll
     ``atan((s_L − s_R)/b)``; otherwise from the logged roll through
@@ -405,19 +421,20 @@ def _roll_and_strokes(signals: dict, grid: np.ndarray, track_m: float):
     """
     b = float(track_m)
     if "sl" in signals:
-        half = (_jet(grid, signals["sl"]) - _jet(grid, signals["sr"])) * 0.5
+        jet, spline = _jets(grid, signals, ("sl", "sr", "wl", "wr"))
+        half = (jet["sl"] - jet["sr"]) * 0.5
         common = 0.5 * (signals["sl"] + signals["sr"])
-        return jets.atan(half * (2.0 / b)), half, common
-    roll = _jet(grid, signals["roll"])
-    return roll, jets.tan(roll) * (0.5 * b), np.zeros(grid.size)
+        return jet["wl"], jet["wr"], jets.atan(half * (2.0 / b)), half, common, spline
+    jet, spline = _jets(grid, signals, ("roll", "wl", "wr"))
+    roll = jet["roll"]
+    return jet["wl"], jet["wr"], roll, jets.tan(roll) * (0.5 * b), np.zeros(grid.size), spline
 
 
 def _pose(grid: np.ndarray, v: jets.Jet, yaw_rate: jets.Jet, v_lat: jets.Jet):
     """Heading [rad] and world position of the origin ``(x, y)`` [m], integrated with the spline antiderivative."""
-    yaw = _integral(grid, yaw_rate.v)
+    (yaw,) = _integrals(grid, yaw_rate.v)
     cos_yaw, sin_yaw = np.cos(yaw), np.sin(yaw)
-    x_m = _integral(grid, v.v * cos_yaw - v_lat.v * sin_yaw)
-    y_m = _integral(grid, v.v * sin_yaw + v_lat.v * cos_yaw)
+    x_m, y_m = _integrals(grid, v.v * cos_yaw - v_lat.v * sin_yaw, v.v * sin_yaw + v_lat.v * cos_yaw)
     return yaw, x_m, y_m
 
 
@@ -484,10 +501,11 @@ def from_samples(
     if strokes_logged:
         signals |= {"sl": actuator_left_m, "sr": actuator_right_m}
     signals = _smoothed(t, signals, grid, dt, cutoff_hz, source)
-    roll, half, common = _roll_and_strokes(signals, grid, track_m)
+    wl, wr, roll, half, common, spline = _roll_and_strokes(signals, grid, track_m)
     left, right = half, -half
-    wl = _jet(grid, signals["wl"])
-    wr = _jet(grid, signals["wr"])
+    # The wheel angles integrate the wheel speeds' splines, the last two columns of that one.
+    wheels = BSpline(spline.t, spline.c[:, -2:], spline.k, extrapolate=spline.extrapolate)
+    wheel_left_rad, wheel_right_rad = _integrals(grid, signals["wl"], signals["wr"], spline=wheels)
     v, yaw_rate, v_lat = drive_rates(roll, wl, wr, wheel_radius_m, float(track_m))
     yaw, x_m, y_m = _pose(grid, v, yaw_rate, v_lat)
     return Trajectory(
@@ -497,8 +515,8 @@ def from_samples(
         roll_rad=np.asarray(roll.v, float),
         roll_rate_rad_s=np.asarray(roll.d, float),
         roll_acc_rad_s2=np.asarray(roll.dd, float),
-        wheel_left_rad=_integral(grid, signals["wl"]),
-        wheel_right_rad=_integral(grid, signals["wr"]),
+        wheel_left_rad=wheel_left_rad,
+        wheel_right_rad=wheel_right_rad,
         wheel_left_rad_s=wl.v,
         wheel_right_rad_s=wr.v,
         wheel_left_rad_s2=wl.d,
