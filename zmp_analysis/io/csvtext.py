@@ -110,10 +110,13 @@ def data_lines(lines: list[str], start: int, first_line: int | None = None
 
     ``first_line`` is the file line of ``lines[start]`` (default ``start + 1``).
     """
+    number0 = start + 1 if first_line is None else first_line
+    tail = lines[start:]
+    if all(tail) and not any(map(str.isspace, tail)):  # no blank line: the loop below in C
+        return list(range(number0, number0 + len(tail))), tail
     row_lines = []
     kept = []
-    number0 = start + 1 if first_line is None else first_line
-    for number, line in enumerate(lines[start:], number0):
+    for number, line in enumerate(tail, number0):
         if line and not line.isspace():
             row_lines.append(number)
             kept.append(line)
