@@ -69,9 +69,19 @@ def _legend_below(fig: Figure, ax) -> None:
 
 
 def _shade_transients(ax, events: Events, label: bool = True):
-    for k, tr in enumerate(events.transients):
-        ax.axvspan(tr.start_s, tr.end_s, color="#f5b041", alpha=0.18, lw=0,
-                   label="transient" if (label and k == 0) else None)
+    """The transients as vertical bands, one artist for all (an hour's log has hundreds)."""
+    spans = np.array([(tr.start_s, tr.end_s) for tr in events.transients], dtype=float).reshape(-1, 2)
+    if not len(spans):
+        return
+    from matplotlib.collections import PolyCollection
+
+    # x in data, y in axes coordinates, as axvspan; the x limits take the bands in, as axvspan's do.
+    verts = [((a, 0.0), (a, 1.0), (b, 1.0), (b, 0.0)) for a, b in spans]
+    ax.add_collection(PolyCollection(verts, transform=ax.get_xaxis_transform(), facecolors="#f5b041",
+                                     alpha=0.18, linewidths=0, label="transient" if label else None),
+                      autolim=False)
+    ax.update_datalim(np.column_stack([spans.ravel(), np.zeros(spans.size)]), updatey=False)
+    ax.autoscale_view(scaley=False)
 
 
 def fig_zmp(ts, events: Events, threshold_m: float) -> bytes:
