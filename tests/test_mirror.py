@@ -69,7 +69,8 @@ def solve(log, robot, solver):
     else:
         from zmp_analysis.dynamics import replay
 
-        forces = replay.replay(traj, robot)
+        # exudyn: its equations solved at each sample; exudyn-dynamic: integrated in time.
+        forces = replay.inverse_dynamics(traj, robot) if solver == "exudyn" else replay.replay(traj, robot)
     return traj, forces, zmp.zmp_frame(forces)
 
 
@@ -138,17 +139,27 @@ def test_newton_euler_gives_mirror_image_zmp(robot, log_name):
     assert_mirror_image(za.read_log(LOGS / log_name), robot, "newton-euler")
 
 
-def test_exudyn_gives_mirror_image_zmp(robot):
+def test_exudyn_dynamic_gives_mirror_image_zmp(robot):
     # 1 s of the turn-in (yawing, the lean changing by 0.055 rad) through the
-    # exudyn replay, both ways. The two integrations differ only by the
-    # Newton-tolerance noise of the multipliers (1e-10 relative: ~1e-9 m of
-    # ZMP, ~1e-6 N), inside 1e-8 m and 1e-5 N.
+    # time-integrated exudyn replay, both ways. Over 1 s the two integrations
+    # differ only by the Newton-tolerance noise of the multipliers (1e-10
+    # relative: ~1e-9 m of ZMP, ~1e-6 N), inside 1e-8 m and 1e-5 N.
     log = window(za.read_log(LOGS / "turning_default.csv"), 3.5, 4.5)
-    assert_mirror_image(log, robot, "exudyn")
+    assert_mirror_image(log, robot, "exudyn-dynamic")
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("log_name", ["turning_default.csv", "push_default.csv"])
-def test_exudyn_gives_mirror_image_zmp_on_whole_logs(robot, log_name):
-    # As above on the whole bundled logs (12 s at 1 kHz, 8 s at 500 Hz).
-    assert_mirror_image(za.read_log(LOGS / log_name), robot, "exudyn")
+@pytest.mark.parametrize(("solver", "atol_m", "atol_N"), [
+    # Each sample solved on its own, the same linear algebra both ways:
+    # round-off only (measured 1.5e-16 m, 4.8e-13 N).
+    ("exudyn", 1e-12, 1e-9),
+    # Over a whole log the two integrations drift apart, each by at most its
+    # integration error, documented against Newton-Euler as 3.3e-8 m of ZMP
+    # and 3.5e-5 N of screw force on turning_default: twice that, rounded up
+    # (measured 1.8e-8 m, 1.9e-5 N).
+    ("exudyn-dynamic", 1e-7, 1e-4),
+])
+def test_exudyn_gives_mirror_image_zmp_on_whole_logs(robot, log_name, solver, atol_m, atol_N):
+    # The whole bundled logs (12 s at 1 kHz, 8 s at 500 Hz).
+    assert_mirror_image(za.read_log(LOGS / log_name), robot, solver, atol_m=atol_m, atol_N=atol_N)
