@@ -36,30 +36,14 @@ FORCE_SCALE_M_PER_N = 0.002
 CONTACTS = ("left", "right", "rear")
 
 
-def _rot_x(angle: np.ndarray) -> np.ndarray:
+def _rotations(axis: int, angle: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations by each of ``angle`` [rad] about axis 0 (x), 1 (y) or 2 (z)."""
     c, s = np.cos(angle), np.sin(angle)
+    i, j = (axis + 1) % 3, (axis + 2) % 3  # the plane of the rotation, in cyclic order
     out = np.zeros((angle.size, 3, 3))
-    out[:, 0, 0] = 1.0
-    out[:, 1, 1], out[:, 1, 2] = c, -s
-    out[:, 2, 1], out[:, 2, 2] = s, c
-    return out
-
-
-def _rot_y(angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    out = np.zeros((angle.size, 3, 3))
-    out[:, 1, 1] = 1.0
-    out[:, 0, 0], out[:, 0, 2] = c, s
-    out[:, 2, 0], out[:, 2, 2] = -s, c
-    return out
-
-
-def _rot_z(angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    out = np.zeros((angle.size, 3, 3))
-    out[:, 2, 2] = 1.0
-    out[:, 0, 0], out[:, 0, 1] = c, -s
-    out[:, 1, 0], out[:, 1, 1] = s, c
+    out[:, axis, axis] = 1.0
+    out[:, i, i], out[:, i, j] = c, -s
+    out[:, j, i], out[:, j, j] = s, c
     return out
 
 
@@ -166,9 +150,9 @@ def build_scene(analysis, rate_hz: float | None = None, indices=None) -> Scene:
     robot = analysis.robot
     n = idx.size
 
-    yaw = _rot_z(traj.yaw_rad[idx])
+    yaw = _rotations(2, traj.yaw_rad[idx])
     origin = np.column_stack([traj.x_m[idx], traj.y_m[idx], np.zeros(n)])
-    upper_r = yaw @ _rot_x(traj.roll_rad[idx])
+    upper_r = yaw @ _rotations(0, traj.roll_rad[idx])
     rotation = {"upper": upper_r}
     translation = {"upper": origin.copy()}
     for side in ("left", "right"):
@@ -177,7 +161,7 @@ def build_scene(analysis, rate_hz: float | None = None, indices=None) -> Scene:
         offset[:, 2] = -stroke
         leg_t = origin + np.einsum("nij,nj->ni", upper_r, offset)
         rotation[f"leg_{side}"], translation[f"leg_{side}"] = upper_r, leg_t
-        spin = _rot_y(getattr(traj, f"wheel_{side}_rad")[idx])
+        spin = _rotations(1, getattr(traj, f"wheel_{side}_rad")[idx])
         hub = robot.wheel_hub_m(side)
         # about the hub: p -> R_leg (hub + Ry (p - hub)) + t_leg
         rotation[f"wheel_{side}"] = upper_r @ spin
