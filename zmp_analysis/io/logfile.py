@@ -285,6 +285,23 @@ def read_log(path: str | os.PathLike, aliases: Mapping[str, str] | str | os.Path
     return LogData(samples, reader.metadata, Path(label), dict(reader.source_columns))
 
 
+def writable(log: LogData, label: str) -> tuple[list[str], dict[str, np.ndarray], dict[str, str]]:
+    """The columns in file order, their values and the metadata of a log that reads back as it is.
+
+    The checks every log writer makes before writing; ``label`` names the
+    target in the messages.
+
+    Raises
+    ------
+    LogFormatError
+        As :func:`write_log` says.
+    """
+    rows = RowLocator(label)
+    plan, values = frame_values(log.samples, rows, require_si=True)
+    check_values(plan, values, rows, 1)
+    return column_order(plan), values, checked_metadata(log.metadata, label)
+
+
 def write_log(log: LogData, path: str | os.PathLike) -> Path:
     """Write a log atomically so that :func:`read_log` returns it bit for bit.
 
@@ -320,13 +337,7 @@ def write_log(log: LogData, path: str | os.PathLike) -> Path:
 
         return write_parquet_log(log, path)
     target = Path(path)
-    label = str(target)
-    rows = RowLocator(label)
-    plan, values = frame_values(log.samples, rows, require_si=True)
-    check_values(plan, values, rows, 1)
-    metadata = checked_metadata(log.metadata, label)
-
-    order = column_order(plan)
+    order, values, metadata = writable(log, str(target))
     lines = [f"# {key}: {value}".rstrip() for key, value in metadata.items()]
     lines.append(",".join(order))
     as_text = float.__repr__

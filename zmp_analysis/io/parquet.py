@@ -26,15 +26,13 @@ import numpy as np
 from zmp_analysis.io.csvtext import checked_metadata
 from zmp_analysis.io.files import write_atomic
 from zmp_analysis.io.formats import PARQUET_SUFFIXES, is_parquet
-from zmp_analysis.io.logfile import LogData
+from zmp_analysis.io.logfile import LogData, writable
 from zmp_analysis.io.rawfile import open_log_file
 from zmp_analysis.io.rules import (
     RowLocator,
     check_limits,
     check_reader_arguments,
     check_values,
-    column_order,
-    frame_values,
     header_plan,
     load_aliases,
     log_error,
@@ -131,12 +129,8 @@ def write_parquet_log(log: LogData, path: str | os.PathLike) -> Path:
     """
     target = Path(path)
     label = str(target)
-    rows = RowLocator(label)
-    plan, values = frame_values(log.samples, rows, require_si=True)
-    check_values(plan, values, rows, 1)
-    metadata = checked_metadata(log.metadata, label)
+    order, values, metadata = writable(log, label)
     pa, pq = _pyarrow(label)
-    order = column_order(plan)
     table = pa.table({c: pa.array(values[c], type=pa.float64()) for c in order})
     table = table.replace_schema_metadata({k.encode("utf-8"): v.encode("utf-8") for k, v in metadata.items()})
     buffer = io.BytesIO()
