@@ -42,6 +42,7 @@ __all__ = [
     "one_line_text",
     "log_error",
     "RowLocator",
+    "read_toml",
     "load_aliases",
     "header_plan",
     "print_notice",
@@ -137,6 +138,26 @@ class RowLocator:
 
 
 
+def read_toml(path, source: str, what: str, kind: str) -> dict:
+    """The document of a TOML file the reader is given (an alias file, a topic map).
+
+    Its problems are one-line :class:`LogFormatError` s naming ``source``:
+    ``what`` names the file in them ("alias file"), ``kind`` its TOML
+    ("malformed alias TOML").
+    """
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise log_error(source, f"{what} not found") from None
+    except IsADirectoryError:
+        raise log_error(source, f"{what} is a directory, not a TOML file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise log_error(source, f"cannot read {what}: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise log_error(source, f"malformed {kind} TOML: {exc}") from None
+
+
 def load_aliases(aliases, label: str) -> dict[str, str]:
     """Alias map from a mapping or a TOML file with an ``[aliases]`` table (None: no aliases).
 
@@ -146,15 +167,7 @@ def load_aliases(aliases, label: str) -> dict[str, str]:
         return {}
     if isinstance(aliases, (str, os.PathLike)):
         source = str(aliases)
-        try:
-            with open(aliases, "rb") as fh:
-                document = tomllib.load(fh)
-        except FileNotFoundError:
-            raise log_error(source, "alias file not found") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise log_error(source, f"cannot read alias file: {exc}") from exc
-        except tomllib.TOMLDecodeError as exc:
-            raise log_error(source, f"malformed alias TOML: {exc}") from exc
+        document = read_toml(aliases, source, "alias file", "alias")
         table = document.get("aliases")
         if not isinstance(table, dict):
             raise log_error(source, "malformed alias TOML: needs a table [aliases] of "

@@ -30,12 +30,11 @@ import importlib.resources
 import math
 import os
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from zmp_analysis.io.rules import log_error
+from zmp_analysis.io.rules import log_error, read_toml
 from zmp_analysis.io.units import REQUIRED_COLUMNS, accepted_names, split_unit_suffix
 
 __all__ = ["STAMPS", "FieldStep", "TopicField", "TopicMap", "load_topics", "parse_field",
@@ -193,18 +192,7 @@ def load_topics(topics) -> TopicMap:
         return topics
     if isinstance(topics, (str, os.PathLike)):
         source = os.fsdecode(topics)
-        try:
-            with open(topics, "rb") as fh:
-                document = tomllib.load(fh)
-        except FileNotFoundError:
-            raise log_error(source, "topic map not found") from None
-        except IsADirectoryError:
-            raise log_error(source, "topic map is a directory, not a TOML file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise log_error(source, f"cannot read topic map: {exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise log_error(source, f"malformed topic map TOML: {exc}") from None
-        return _checked(document, source)
+        return _checked(read_toml(topics, source, "topic map", "topic map"), source)
     if isinstance(topics, Mapping):
         return _checked(topics, "<topic map>")
     raise TypeError(f"topics must be a TOML path, a mapping or a TopicMap, got {type(topics).__name__}")
