@@ -404,30 +404,34 @@ def _smoothed(t: np.ndarray, signals: dict, grid: np.ndarray, dt: float, cutoff_
 
 
 def _jets(grid: np.ndarray, signals: dict, names: tuple[str, ...]):
-    """The signals ``names`` with the first and second derivatives of their splines, and that spline."""
+    """The signals ``names`` with the first and second derivatives of their spline, and that spline
+    (the signals as its columns, in the order of ``names``)."""
     spline = _spline(grid, np.column_stack([signals[k] for k in names]))
     first, second = _columns(spline(grid, 1)), _columns(spline(grid, 2))
     return {k: jets.Jet(signals[k], d, dd) for k, d, dd in zip(names, first, second)}, spline
 
 
-def _roll_and_strokes(signals: dict, grid: np.ndarray, track_m: float):
-    """Jets of the wheel speeds, roll jet that drives the model, the antisymmetric stroke jet
-    ``(s_L − s_R)/2``, the common part [m], and the spline of the wheel speeds (last two columns).
+def _spline_of(spline, names: tuple[str, ...], wanted: tuple[str, ...]):
+    """The columns ``wanted`` of ``spline``, the spline of the signals ``names``."""
+    columns = [names.index(k) for k in wanted]
+    return BSpline(spline.t, spline.c[:, columns], spline.k, extrapolate=spline.extrapolate)
 
-    From the logged strokes when ``signals`` has them (``sl``, ``sr``): roll
+
+def _roll_and_strokes(jet: dict, signals: dict, grid: np.ndarray, track_m: float):
+    """Roll jet that drives the model, the antisymmetric stroke jet ``(s_L − s_R)/2`` and the common part [m].
+
+    From the logged strokes when ``jet`` has them (``sl``, ``sr``): roll
     ``atan((s_L − s_R)/b)``; otherwise from the logged roll through
     ``(b/2) tan θ``, the roll kept as logged (``atan(tan θ) = θ``) and no
     common part.
     """
     b = float(track_m)
-    if "sl" in signals:
-        jet, spline = _jets(grid, signals, ("sl", "sr", "wl", "wr"))
+    if "sl" in jet:
         half = (jet["sl"] - jet["sr"]) * 0.5
         common = 0.5 * (signals["sl"] + signals["sr"])
-        return jet["wl"], jet["wr"], jets.atan(half * (2.0 / b)), half, common, spline
-    jet, spline = _jets(grid, signals, ("roll", "wl", "wr"))
+        return jets.atan(half * (2.0 / b)), half, common
     roll = jet["roll"]
-    return jet["wl"], jet["wr"], roll, jets.tan(roll) * (0.5 * b), np.zeros(grid.size), spline
+    return roll, jets.tan(roll) * (0.5 * b), np.zeros(grid.size)
 
 
 def _pose(grid: np.ndarray, v: jets.Jet, yaw_rate: jets.Jet, v_lat: jets.Jet):
@@ -501,11 +505,14 @@ def from_samples(
     if strokes_logged:
         signals |= {"sl": actuator_left_m, "sr": actuator_right_m}
     signals = _smoothed(t, signals, grid, dt, cutoff_hz, source)
-    wl, wr, roll, half, common, spline = _roll_and_strokes(signals, grid, track_m)
+    # One spline for the signals that are differentiated; the wheel angles integrate its wheel columns.
+    names = ("sl", "sr", "wl", "wr") if strokes_logged else ("roll", "wl", "wr")
+    jet, spline = _jets(grid, signals, names)
+    roll, half, common = _roll_and_strokes(jet, signals, grid, track_m)
     left, right = half, -half
-    # The wheel angles integrate the wheel speeds' splines, the last two columns of that one.
-    wheels = BSpline(spline.t, spline.c[:, -2:], spline.k, extrapolate=spline.extrapolate)
-    wheel_left_rad, wheel_right_rad = _integrals(grid, signals["wl"], signals["wr"], spline=wheels)
+    wl, wr = jet["wl"], jet["wr"]
+    wheel_left_rad, wheel_right_rad = _integrals(grid, signals["wl"], signals["wr"],
+                                                 spline=_spline_of(spline, names, ("wl", "wr")))
     v, yaw_rate, v_lat = drive_rates(roll, wl, wr, wheel_radius_m, float(track_m))
     yaw, x_m, y_m = _pose(grid, v, yaw_rate, v_lat)
     return Trajectory(
