@@ -59,6 +59,17 @@ __all__ = ["BlockReader", "LogStream"]
 #: The bytes of the rows :class:`BlockReader` parses with pandas' C reader.
 _PLAIN_BYTES = b"0123456789eE+-.,\n"
 
+def _plain_rows(text: str) -> bytes | None:
+    """The bytes of a block's text if it is rows of plain numbers only (:data:`_PLAIN_BYTES`, LF
+    line breaks, no blank line), which the C reader parses at once; else None."""
+    if not text.isascii():
+        return None
+    data = text.encode("ascii")
+    if data.translate(None, _PLAIN_BYTES) or data.startswith(b"\n") or b"\n\n" in data:
+        return None
+    return data
+
+
 #: pandas' correctly rounded float conversion: the default from pandas 3 on.
 _FLOAT_OPTIONS = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
 
@@ -149,10 +160,19 @@ class BlockReader:
             self.bytes_read = check.offset
             if self._progress is not None:
                 self._progress(check.offset)
-            lines = split_lines(text)
             first_line = self._lines_before + 1
-            self._lines_before += len(lines)
-            frame = self._block(lines, first_line)
+            data = _plain_rows(text) if self._plan is not None else None
+            frame = None
+            if data is not None:
+                count = data.count(b"\n") + (not data.endswith(b"\n"))
+                self._lines_before += count
+                frame = self._plain_block(data, count, first_line)
+                if frame is None:  # the line-by-line path finds the problem and words it
+                    frame = self._block(split_lines(text), first_line)
+            else:
+                lines = split_lines(text)
+                self._lines_before += len(lines)
+                frame = self._block(lines, first_line)
             if frame is not None:
                 yield frame
         self.bytes_read = check.offset
@@ -190,9 +210,27 @@ class BlockReader:
             values, columns = numeric_values(cells, self._names, self._plan, rows)
             self._check(values, columns, rows)
             last_cells = {s: column[-1] for s, column in columns.items()}
+        return self._accept(values, row_lines, last_cells)
+
+    def _plain_block(self, data: bytes, count: int, first_line: int) -> pd.DataFrame | None:
+        """The samples of a block of ``count`` plain rows (:func:`_plain_rows`), parsed from its
+        bytes at once; None if the C reader refuses them or a check fails (the caller then reads
+        the block line by line, which finds and words the problem)."""
+        values = self._parse_plain(data, count)
+        if values is None:
+            return None
+        row_lines = list(range(first_line, first_line + count))
+        if not self._passes(values, RowLocator(self.label, self._header_line, row_lines, self.n_samples)):
+            return None
+        last = data[data.rfind(b"\n", 0, len(data) - 1) + 1:].rstrip(b"\n").decode("ascii")
+        return self._accept(values, row_lines, dict(zip(self._names, last.split(","))))
+
+    def _accept(self, values: dict[str, np.ndarray], row_lines: list[int],
+                last_cells: dict[str, str]) -> pd.DataFrame:
+        """Count a checked block's rows in and return its samples."""
         if not self.n_samples:
             self._first_line = row_lines[0]
-        self.n_samples += len(kept)
+        self.n_samples += len(row_lines)
         self._prev_line = row_lines[-1]
         self._prev = ({c: float(v[-1]) for c, v in values.items()}, last_cells)
         if self._limits is not None:
@@ -211,14 +249,22 @@ class BlockReader:
         is left to that path.
         """
         text = "\n".join(kept)
-        if not text.isascii() or text.encode("ascii").translate(None, _PLAIN_BYTES):
+        if not text.isascii():
             return None
+        data = text.encode("ascii")
+        if data.translate(None, _PLAIN_BYTES):
+            return None
+        return self._parse_plain(data, len(kept))
+
+    def _parse_plain(self, data: bytes, count: int) -> dict[str, np.ndarray] | None:
+        """SI values of ``count`` rows of plain numbers in ``data`` by pandas' C reader; None if it
+        refuses them or finds another shape."""
         try:
-            frame = pd.read_csv(io.StringIO(text), header=None, dtype=np.float64, na_filter=False, engine="c",
+            frame = pd.read_csv(io.BytesIO(data), header=None, dtype=np.float64, na_filter=False, engine="c",
                                 **_FLOAT_OPTIONS)
         except ValueError:  # the C reader's parse errors (ParserError is a ValueError)
             return None
-        if frame.shape != (len(kept), len(self._names)):
+        if frame.shape != (count, len(self._names)):
             return None
         return {canonical: unit.to_si(frame.iloc[:, position].to_numpy(dtype=np.float64, copy=True))
                 for position, (_source, canonical, unit) in zip(self._positions, self._plan)}
