@@ -99,11 +99,12 @@ def draw_zmp(ts, events: Events, threshold_m: float) -> Figure:
     _shade_transients(ax, events)
     td, yd = decimate(t, zy)
     ax.plot(td, yd * 1e3, color="k", lw=1.0, label="ZMP y")
-    for k, tr in enumerate(events.transients):
-        for edge, name in ((tr.band_low_m - threshold_m, "low"), (tr.band_high_m + threshold_m, "high")):
-            if math.isfinite(edge):
-                ax.hlines(edge * 1e3, tr.start_s, tr.end_s, colors="#c0392b", linestyles="--", lw=0.8,
-                          label="band ± threshold" if (k == 0 and name == "low") else None)
+    # One artist for every transient's two edges (an hour's log has hundreds of transients).
+    edges = [(edge, tr.start_s, tr.end_s) for tr in events.transients
+             for edge in (tr.band_low_m - threshold_m, tr.band_high_m + threshold_m) if math.isfinite(edge)]
+    if edges:
+        y, x0, x1 = np.array(edges, dtype=float).T
+        ax.hlines(y * 1e3, x0, x1, colors="#c0392b", linestyles="--", lw=0.8, label="band ± threshold")
     labelled = set()
     for flag in events.flags_by_severity():
         color = FLAG_COLORS.get(flag.kind, "k")
