@@ -496,9 +496,9 @@ def _steady_band_flags(sig: EventSignals, windows, steady: list[SteadyWindow], o
     t, zy, band = sig.t, sig.zy, opts.steady_band_m
     flags = []
     for (w_start, w_stop, _), window in zip(windows, steady):
-        outside = np.zeros(sig.n, dtype=bool)
-        outside[w_start:w_stop] = np.abs(zy[w_start:w_stop]) > band
-        for i, j in merge_close_runs(true_runs(outside), t, opts.merge_gap_s):
+        # The window's own rows only (an hour's log has hundreds of windows).
+        runs = [(w_start + i, w_start + j) for i, j in true_runs(np.abs(zy[w_start:w_stop]) > band)]
+        for i, j in merge_close_runs(runs, t, opts.merge_gap_s):
             q = i + int(np.nanargmax(np.abs(zy[i:j])))
             flags.append(
                 _episode_flag(
