@@ -69,6 +69,7 @@ assumes. The heading and the floor position of the origin are integrated from
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -219,6 +220,7 @@ class Trajectory:
         return Trajectory(**values)
 
 
+@functools.lru_cache(maxsize=64)
 def filter_decay_samples(dt_s: float, cutoff_hz: float) -> int:
     """Length of the low-pass filter's impulse response down to :data:`FILTER_DECAY`.
 
@@ -252,6 +254,13 @@ def filter_decay_samples(dt_s: float, cutoff_hz: float) -> int:
 
 
 def _butter(dt_s: float, cutoff_hz: float) -> np.ndarray:
+    # A copy: scipy's filters want a writable array, and the cached design is shared.
+    return _butter_design(dt_s, cutoff_hz).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _butter_design(dt_s: float, cutoff_hz: float) -> np.ndarray:
+    # Designed once per step and cutoff: a long log's chunks and the cutoff choice ask many times.
     return signal.butter(FILTER_ORDER, cutoff_hz, btype="low", fs=1.0 / dt_s, output="sos")
 
 
