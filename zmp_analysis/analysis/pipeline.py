@@ -443,6 +443,9 @@ def analyze(
         robot = load_robot(robot)
     spectrum_log = log if isinstance(log, LogData) else LogData(log.kept, log.metadata, log.path)
     check = cutoff.assess(spectrum_log, robot, options.cutoff_hz, grid_rate_hz=options.rate_hz)
+    del spectrum_log
+    if not isinstance(log, LogData):
+        log.release_kept()  # the spectrum's columns: 32 bytes a sample, read by the check only
     if chunk_samples is not None and chunks.grid_size(log, options.rate_hz) > chunk_samples:
         return Analysis(log, robot, options, filter_check=check, cutoff_hz=check.cutoff_hz,
                         chunk_samples=chunk_samples, progress=progress)

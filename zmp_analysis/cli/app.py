@@ -33,8 +33,10 @@ _HANDLERS["preview"] = preview_command.run
 
 def main(argv=None) -> int:
     """Entry point of ``zmp-analyze``; returns the exit code."""
+    from zmp_analysis.cli.malloc import fix_mmap_threshold
     from zmp_analysis.io.files import interruptible
 
+    fix_mmap_threshold()  # a long log's peak resident memory near what its arrays need
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         # SIGTERM and SIGHUP unwind like Ctrl-C: every cleanup on the way runs.

@@ -367,7 +367,8 @@ class LogStream:
     n_samples : int
         Data rows.
     kept : DataFrame
-        The ``keep_columns`` of every sample (8 bytes per sample and column).
+        The ``keep_columns`` of every sample (8 bytes per sample and column);
+        ``time_s`` only after :meth:`release_kept`.
 
     Raises
     ------
@@ -410,6 +411,10 @@ class LogStream:
         self.columns = reader.columns
         self.n_samples = reader.n_samples
         self.kept = pd.DataFrame({name: np.concatenate(p) for name, p in parts.items()}, copy=False)
+
+    def release_kept(self) -> None:
+        """Let go of the kept columns but ``time_s`` (their memory), once nothing reads them."""
+        self.kept = pd.DataFrame({"time_s": self.kept["time_s"].to_numpy(copy=True)}, copy=False)
 
     def _reader(self, progress=None, limits: PhysicalLimits | None = None, notice=None) -> BlockReader:
         return BlockReader(self.path, self._aliases, self._min_samples, limits, self._block_bytes,

@@ -218,7 +218,7 @@ class _CsvWriter:
             if block.plain:
                 part = [x[row:row + _ROWS] for x in block.arrays]
                 self._pending.append(self._pool.submit(_csv_rows, block.names, part))
-                self._drain(2 * _THREADS)  # bounded memory: a few blocks of text in flight
+                self._drain(_THREADS)  # bounded memory: a block of text in flight per thread
             else:
                 self._drain(0)
                 text = block.frame.iloc[row:row + _ROWS].to_csv(index=False, header=False, float_format="%.9g",
