@@ -21,8 +21,13 @@ bundled 12 s turning log repeated with continuous time
    ``(n60 - n12) / (t60 - t12)`` from the medians (the fixed costs: start-up,
    imports, figures, cancel), and the median of the per-repetition marginals.
 2. The same for ``--solver exudyn`` (new writer, ``--replay-jobs 1``: one process).
-3. The hour log with Newton–Euler, new writer and old: wall time and peak RSS.
-4. The hour log with exudyn over two processes (``--replay-jobs 2``).
+3. The same marginal with start-up and imports paid once: one child process calls
+   ``zmp_analysis.cli.main`` on the 12 s and the 60 s log alternately (:func:`child_loop`;
+   ``--loop-reps`` each, Newton–Euler and exudyn), each call the whole command. On a
+   shared machine the seconds of start-up, imports and figures vary by more than the
+   marginal itself; in one process they are the same for both logs.
+4. The hour log with Newton–Euler, new writer and old: wall time and peak RSS.
+5. The hour log with exudyn over two processes (``--replay-jobs 2``).
 
 Writes the block between the ``e2e`` markers of ``benchmarks/RESULTS.md`` and
 ``benchmarks/results_e2e.json``.
@@ -121,6 +126,36 @@ def child(writer: str, argv: list[str]) -> int:
     return main(argv)
 
 
+def child_loop(spec_json: str) -> int:
+    """Each case's ``zmp-analyze argv`` run by ``main`` in this one process, ``reps`` times in an order
+    that alternates between repetitions (imports and start-up paid once, before a warm-up call of each);
+    the wall time of every call, as JSON on stdout."""
+    import contextlib
+    import io
+
+    from zmp_analysis.cli.app import main as cli_main
+
+    spec = json.loads(spec_json)
+    cases = [(label, argv) for label, argv in spec["cases"]]
+    times: dict[str, list[float]] = {label: [] for label, _ in cases}
+
+    def call(argv):
+        with contextlib.redirect_stdout(io.StringIO()):
+            code = cli_main(argv)
+        if code != 0:
+            raise SystemExit(f"zmp-analyze {' '.join(argv)} exited {code}")
+
+    for _label, argv in cases:  # warm-up: lazy imports, file cache
+        call(argv)
+    for rep in range(spec["reps"]):
+        for label, argv in (cases if rep % 2 == 0 else cases[::-1]):
+            start = time.perf_counter()
+            call(argv)
+            times[label].append(time.perf_counter() - start)
+    sys.stdout.write(json.dumps(times) + "\n")
+    return 0
+
+
 # --------------------------------------------------------------------------- parent
 
 
@@ -140,6 +175,19 @@ def _run(writer: str, log: Path, out: Path, solver: str, replay_jobs: int) -> di
     return {"wall_s": wall, "peak_rss_bytes": usage.ru_maxrss * 1024}
 
 
+def _run_loop(logs: dict, solver: str, reps: int, out: Path) -> dict[str, list[float]]:
+    """The 12 s and 60 s logs analysed by ``solver`` in one child process (:func:`child_loop`)."""
+    spec = {"reps": reps, "cases": [[key, [str(logs[key][0]), "--solver", solver, "--replay-jobs", "1",
+                                           "--out", str(out / key)]] for key in DURATIONS_S]}
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--child-loop", json.dumps(spec)]
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    shutil.rmtree(out, ignore_errors=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"in-process loop ({solver}) exited {proc.returncode}: "
+                           f"{proc.stderr.decode(errors='replace')[-500:]}")
+    return json.loads(proc.stdout.decode().strip().splitlines()[-1])
+
+
 def _load() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
 
@@ -148,7 +196,8 @@ def _marginal(n12: int, n60: int, t12: float, t60: float) -> float | None:
     return (n60 - n12) / (t60 - t12) if t60 > t12 else None
 
 
-def measure(reps: int, exudyn_reps: int, hour: bool, hour_old: bool, hour_exudyn: bool, scratch: Path) -> dict:
+def measure(reps: int, exudyn_reps: int, hour: bool, hour_old: bool, hour_exudyn: bool, scratch: Path,
+            loop_reps: int = 0) -> dict:
     logs = {}
     for key, duration in DURATIONS_S.items():
         path = scratch / f"turning_{key}.csv"
@@ -182,6 +231,13 @@ def measure(reps: int, exudyn_reps: int, hour: bool, hour_old: bool, hour_exudyn
     for rep in range(exudyn_reps):
         for key in (("12s", "60s") if rep % 2 == 0 else ("60s", "12s")):
             run("exudyn", "new", key, "exudyn")
+    if loop_reps:
+        res["in_process"] = {"reps": loop_reps}
+        for solver in ("newton-euler", "exudyn"):
+            times = _run_loop(logs, solver, loop_reps, out)
+            res["in_process"][solver] = times
+            print(f"  in one process {solver:<13} 12s {statistics.median(times['12s']):6.2f} s  "
+                  f"60s {statistics.median(times['60s']):6.2f} s (medians of {loop_reps})", file=sys.stderr, flush=True)
     if hour:
         run("hour_ne", "new", "hour", "newton-euler")
         if hour_old:
@@ -206,6 +262,20 @@ def summarize(res: dict) -> dict:
             m12, m60 = statistics.median(t12), statistics.median(t60)
             paired = [x for x in (_marginal(n["12s"], n["60s"], a, b) for a, b in zip(t12, t60)) if x]
             out[f"{case}_{w}"] = {
+                "t12_median_s": m12, "t60_median_s": m60, "t12_s": t12, "t60_s": t60,
+                "marginal_samples_per_s": _marginal(n["12s"], n["60s"], m12, m60),
+                "marginal_paired_median": statistics.median(paired) if paired else None,
+            }
+    loop = res.get("in_process")
+    if loop:
+        for solver in ("newton-euler", "exudyn"):
+            times = loop.get(solver)
+            if not times:
+                continue
+            t12, t60 = times["12s"], times["60s"]
+            m12, m60 = statistics.median(t12), statistics.median(t60)
+            paired = [x for x in (_marginal(n["12s"], n["60s"], a, b) for a, b in zip(t12, t60)) if x]
+            out[f"in_process_{solver}"] = {
                 "t12_median_s": m12, "t60_median_s": m60, "t12_s": t12, "t60_s": t60,
                 "marginal_samples_per_s": _marginal(n["12s"], n["60s"], m12, m60),
                 "marginal_paired_median": statistics.median(paired) if paired else None,
@@ -276,6 +346,20 @@ def markdown(res: dict, s: dict, meta: dict) -> str:
         lines += ["", f"Same-run ratios, Newton–Euler: marginal throughput new/old "
                       f"{_f(r['marginal_new_over_old'], '.2f')}×; whole command on the 60 s log old/new "
                       f"{_f(r['t60_old_over_new'], '.2f')}×, on the 12 s log {_f(r['t12_old_over_new'], '.2f')}×."]
+    loops = [(k, v) for k, v in s.items() if k.startswith("in_process_")]
+    if loops:
+        lines += ["", "In one process: the same command called by `zmp_analysis.cli.main` again and again in one "
+                      "child (the 12 s and 60 s logs alternating, after a warm-up call of each), so start-up and "
+                      "imports are paid once and the marginal is not buried in their noise; each call is still "
+                      "the whole command (reading, analysis, `timeseries.csv`, events, figures, HTML).", "",
+                  "| solver, in one process | reps | t(12 s log) median | t(60 s log) median | marginal samples/s "
+                  "| paired | target |", "|---|---:|---:|---:|---:|---:|---|"]
+        for k, e in loops:
+            solver = k[len("in_process_"):]
+            target = TARGETS["ne_marginal" if solver == "newton-euler" else "exudyn_marginal"]
+            met = f"≥ {target:,}: " + ("met" if (e["marginal_samples_per_s"] or 0) >= target else "not met")
+            lines.append(f"| {solver} | {len(e['t12_s'])} | {e['t12_median_s']:.2f} s | {e['t60_median_s']:.2f} s | "
+                         f"{_f(e['marginal_samples_per_s'])} | {_f(e['marginal_paired_median'])} | {met} |")
     hours = [(k, v) for k, v in s.items() if k.startswith("hour")]
     if hours:
         lines += ["", "| hour log (3,600,000 samples) | wall time | peak RSS | target |", "|---|---:|---:|---|"]
@@ -323,6 +407,8 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int, default=5, help="repetitions of the Newton–Euler cases (default 5)")
     p.add_argument("--exudyn-reps", type=int, default=3, help="repetitions of the exudyn cases (default 3; 0: skip)")
+    p.add_argument("--loop-reps", type=int, default=9,
+                   help="repetitions of the in-process marginal, per solver (default 9; 0: skip)")
     p.add_argument("--no-hour", action="store_true", help="skip the hour log with Newton–Euler")
     p.add_argument("--no-hour-old", action="store_true", help="skip the hour log with the old writer")
     p.add_argument("--no-hour-exudyn", action="store_true", help="skip the hour log with exudyn over two processes")
@@ -334,6 +420,8 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["--child-loop"]:
+        return child_loop(argv[1])
     if argv[:1] == ["--child"]:
         writer, rest = argv[1], argv[argv.index("--") + 1:]
         return child(writer, rest)
@@ -345,7 +433,7 @@ def main(argv=None) -> int:
     start, load_before = time.perf_counter(), _load()
     try:
         res = measure(args.reps, args.exudyn_reps, not args.no_hour, not args.no_hour_old,
-                      not args.no_hour_exudyn, scratch)
+                      not args.no_hour_exudyn, scratch, loop_reps=args.loop_reps)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     m = bench.machine_info()
