@@ -59,6 +59,10 @@ __all__ = ["BlockReader", "LogStream"]
 #: The bytes of the rows :class:`BlockReader` parses with pandas' C reader.
 _PLAIN_BYTES = b"0123456789eE+-.,\n"
 
+#: pandas' correctly rounded float conversion: the default from pandas 3 on.
+_FLOAT_OPTIONS = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+
+
 def _plain_rows(text: str) -> bytes | None:
     """The bytes of a block's text if it is rows of plain numbers only (:data:`_PLAIN_BYTES`, LF
     line breaks, no blank line), which the C reader parses at once; else None."""
@@ -68,10 +72,6 @@ def _plain_rows(text: str) -> bytes | None:
     if data.translate(None, _PLAIN_BYTES) or data.startswith(b"\n") or b"\n\n" in data:
         return None
     return data
-
-
-#: pandas' correctly rounded float conversion: the default from pandas 3 on.
-_FLOAT_OPTIONS = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
 
 
 class BlockReader:
@@ -248,13 +248,8 @@ class BlockReader:
         Anything else (quotes, blanks, spaces, other spellings, a parse error)
         is left to that path.
         """
-        text = "\n".join(kept)
-        if not text.isascii():
-            return None
-        data = text.encode("ascii")
-        if data.translate(None, _PLAIN_BYTES):
-            return None
-        return self._parse_plain(data, len(kept))
+        data = _plain_rows("\n".join(kept))  # kept lines are not blank
+        return None if data is None else self._parse_plain(data, len(kept))
 
     def _parse_plain(self, data: bytes, count: int) -> dict[str, np.ndarray] | None:
         """SI values of ``count`` rows of plain numbers in ``data`` by pandas' C reader; None if it
