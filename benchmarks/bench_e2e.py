@@ -247,6 +247,17 @@ def measure(reps: int, exudyn_reps: int, hour: bool, hour_old: bool, hour_exudyn
     return res
 
 
+def _marginal_entry(n: dict, t12: list[float], t60: list[float]) -> dict:
+    """Medians of the 12 s and 60 s times and the marginal throughput from them and per repetition."""
+    m12, m60 = statistics.median(t12), statistics.median(t60)
+    paired = [x for x in (_marginal(n["12s"], n["60s"], a, b) for a, b in zip(t12, t60)) if x]
+    return {
+        "t12_median_s": m12, "t60_median_s": m60, "t12_s": t12, "t60_s": t60,
+        "marginal_samples_per_s": _marginal(n["12s"], n["60s"], m12, m60),
+        "marginal_paired_median": statistics.median(paired) if paired else None,
+    }
+
+
 def summarize(res: dict) -> dict:
     n = res["samples"]
     out = {}
@@ -259,27 +270,14 @@ def summarize(res: dict) -> dict:
             t12, t60 = walls(case, w, "12s"), walls(case, w, "60s")
             if not (t12 and t60):
                 continue
-            m12, m60 = statistics.median(t12), statistics.median(t60)
-            paired = [x for x in (_marginal(n["12s"], n["60s"], a, b) for a, b in zip(t12, t60)) if x]
-            out[f"{case}_{w}"] = {
-                "t12_median_s": m12, "t60_median_s": m60, "t12_s": t12, "t60_s": t60,
-                "marginal_samples_per_s": _marginal(n["12s"], n["60s"], m12, m60),
-                "marginal_paired_median": statistics.median(paired) if paired else None,
-            }
+            out[f"{case}_{w}"] = _marginal_entry(n, t12, t60)
     loop = res.get("in_process")
     if loop:
         for solver in ("newton-euler", "exudyn"):
             times = loop.get(solver)
             if not times:
                 continue
-            t12, t60 = times["12s"], times["60s"]
-            m12, m60 = statistics.median(t12), statistics.median(t60)
-            paired = [x for x in (_marginal(n["12s"], n["60s"], a, b) for a, b in zip(t12, t60)) if x]
-            out[f"in_process_{solver}"] = {
-                "t12_median_s": m12, "t60_median_s": m60, "t12_s": t12, "t60_s": t60,
-                "marginal_samples_per_s": _marginal(n["12s"], n["60s"], m12, m60),
-                "marginal_paired_median": statistics.median(paired) if paired else None,
-            }
+            out[f"in_process_{solver}"] = _marginal_entry(n, times["12s"], times["60s"])
     if "ne_new" in out and "ne_old" in out:
         new, old = out["ne_new"], out["ne_old"]
         out["ne_ratios"] = {
