@@ -324,9 +324,10 @@ def test_tilted_at_rest_weight_zmp_and_actuators(robot, theta):
     assert len(df) == len(traj)
     zx, zy, total = zmp_of(df)
     com, mass = tilted_com(robot, theta)
-    # Static equilibrium: the Newton tolerance (1e-10 relative) bounds the
-    # force error to ~1e-8 N of ~400 N; 1e-9 relative leaves margin.
-    np.testing.assert_allclose(total, mass * G, rtol=1e-9)
+    # Static equilibrium, to round-off: the multipliers of the position-level
+    # constraints carry it amplified by 1/step^2 (measured 3e-10 relative at
+    # one step per sample, 2.5e-9 at the default three); 1e-8 leaves margin.
+    np.testing.assert_allclose(total, mass * G, rtol=1e-8)
     # ZMP = ground projection of the composite COM; the force noise of the
     # Newton tolerance moves it by ~1e-10 m, so the required 1e-6 m is
     # conservative.
@@ -341,21 +342,23 @@ def test_tilted_at_rest_weight_zmp_and_actuators(robot, theta):
     np.testing.assert_allclose(df["contact_left_x_m"], 0.0, atol=1e-12)
     np.testing.assert_allclose(df["contact_rear_x_m"], robot.rear_contact_x_m, atol=1e-12)
     np.testing.assert_allclose(df["roll_model_rad"], theta, atol=1e-12)
-    # No tangential force at rest, up to the multipliers' Newton-tolerance
-    # noise (measured 1.4e-7 N; 1e-6 N bounds it).
+    # No tangential force at rest, up to the multipliers' round-off, which
+    # grows as 1/step^2 (measured 1.4e-7 N at one step per sample, 1.5e-6 N
+    # at the default three; 1e-5 N bounds it).
     for col in ("fx_left_N", "fy_left_N", "fx_right_N", "fy_right_N"):
-        np.testing.assert_allclose(df[col], 0.0, atol=1e-6)
+        np.testing.assert_allclose(df[col], 0.0, atol=1e-5)
     # Statics of each leg with its wheel: the screw carries the normal force
     # minus the weight below it, projected on its tilted axis,
-    # F = cos θ (fz − m g); Newton-tolerance noise ~1e-7 N, bound 1e-6 N.
+    # F = cos θ (fz − m g); the multipliers' round-off as above (~1e-7 N at
+    # one step per sample, ~1.5e-6 N at three), bound 1e-5 N.
     for side in ("left", "right"):
         m_sub = robot.body_mass(f"leg_{side}").mass_kg + robot.body_mass(f"wheel_{side}").mass_kg
         expected = math.cos(theta) * (df[f"fz_{side}_N"] - m_sub * G)
-        np.testing.assert_allclose(df[f"actuator_force_{side}_N"], expected, atol=1e-6)
+        np.testing.assert_allclose(df[f"actuator_force_{side}_N"], expected, atol=1e-5)
         # the rest of the leg's load at the screw joint: what holds the leg
         # and wheel up, total −(fz − m g) e_z
-        np.testing.assert_allclose(df[f"joint_{side}_fz_N"], -(df[f"fz_{side}_N"] - m_sub * G), atol=1e-6)
-        np.testing.assert_allclose(df[f"joint_{side}_fy_N"], 0.0, atol=1e-6)
+        np.testing.assert_allclose(df[f"joint_{side}_fz_N"], -(df[f"fz_{side}_N"] - m_sub * G), atol=1e-5)
+        np.testing.assert_allclose(df[f"joint_{side}_fy_N"], 0.0, atol=1e-5)
     b = robot.track_m
     np.testing.assert_allclose(
         df["tau_id_Nm"], 0.5 * b * (df["actuator_force_left_N"] - df["actuator_force_right_N"]), atol=1e-12
@@ -516,6 +519,62 @@ def test_axle_midpoint_does_not_slip_sideways(robot):
     assert np.abs(slip).max() > 1e-3
 
 
+def test_substeps_shrink_the_integration_error_by_their_square(robot):
+    # The rolling body at standstill of the test above, against the by-hand
+    # reference: generalized-alpha's error is second order in the step, so two
+    # steps per sample leave about a quarter of one step's (first order would
+    # leave half). Between the samples the drive follows the trajectory's own
+    # rates and accelerations (the Hermite interpolants).
+    dt, n = 1e-3, 301
+    theta_of_t, derivatives = _sinusoid(0.05, 1.0, 0.7)
+    t = dt * np.arange(n)
+    traj = _trajectory(robot, t, *derivatives(t), 0.0, 0.0)
+    force, moment, _ = rolling_reference(robot, theta_of_t, t[::10])
+    errors = {}
+    for substeps in (1, 2):
+        df = replay.replay(traj, robot, settings=replay.ReplaySettings(substeps=substeps))
+        errors[substeps] = np.abs(zmp_of(df.iloc[::10])[1] - moment[:, 0] / force[:, 2]).max()
+    assert errors[1] > 1e-7  # an error to shrink, not round-off
+    assert 3.0 < errors[1] / errors[2] < 5.0
+
+
+def test_substep_trajectory_interpolates_the_drive_exactly():
+    # A quintic stroke and a cubic spin rate are their own Hermite
+    # interpolants: between the samples the drive equals the polynomials and
+    # their derivatives to round-off, and the samples are kept bit for bit.
+    # The round-off: the samples' divided by h per derivative (measured below
+    # 1e-10 of each field's largest value at h = 2 ms; 1e-9 bounds it). The
+    # wheel angles and the pose, read only at the first sample, are
+    # interpolated linearly (the angle is not checked between the samples).
+    from types import SimpleNamespace
+
+    from zmp_analysis.dynamics.replay.drive import substep_trajectory
+
+    dt, n, substeps = 2e-3, 51, 4
+    t = 0.3 + dt * np.arange(n)
+    stroke = np.polynomial.Polynomial([1e-3, 0.02, -0.3, 2.0, -5.0, 4.0])
+    spin = np.polynomial.Polynomial([3.0, -1.0, 4.0, -2.0])
+
+    def fields(times):
+        s, w = stroke, spin
+        out = {"time_s": times}
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            out |= {f"actuator_{side}_m": sign * s(times), f"actuator_{side}_m_s": sign * s.deriv()(times),
+                    f"actuator_{side}_m_s2": sign * s.deriv(2)(times), f"wheel_{side}_rad_s": sign * w(times),
+                    f"wheel_{side}_rad_s2": sign * w.deriv()(times), f"wheel_{side}_rad": sign * w.integ()(times)}
+        return out | {"yaw_rad": 0.1 * times, "x_m": times, "y_m": -times}
+
+    traj = SimpleNamespace(dt_s=dt, **fields(t))
+    fine = substep_trajectory(traj, substeps)
+    assert fine.dt_s == dt / substeps and fine.time_s.size == (n - 1) * substeps + 1
+    for name, values in fields(fine.time_s).items():
+        assert np.array_equal(getattr(fine, name)[::substeps], getattr(traj, name)), name
+        if not name.endswith("_rad"):
+            bound = 1e-9 * np.abs(values).max()
+            np.testing.assert_allclose(getattr(fine, name), values, rtol=0, atol=bound, err_msg=name)
+    assert substep_trajectory(traj, 1) is traj
+
+
 def test_start_without_preroll_has_transient(robot):
     # What the pre-roll is for: exudyn's initial accelerations ignore the
     # drives' stroke accelerations, so a replay started at the first sample
@@ -577,11 +636,15 @@ def test_solver_failure_raises_solver_error(robot):
     # One Newton iteration cannot reach a 1e-10 tolerance in a moving step;
     # with no step-size reduction the solver gives up at the first step.
     traj = steady_trajectory(robot, 0.5, 0.5, 0.0, n=11, t0=3.0)
-    settings = replay.ReplaySettings(newton_max_iterations=1, preroll_steps=0)
+    settings = replay.ReplaySettings(newton_max_iterations=1, preroll_steps=0, substeps=1)
     with pytest.raises(SolverError, match=r"failed at t = 3\.001 s \(sample 1 of 11\): Newton did not converge"):
         replay.replay(traj, robot, settings=settings)
+    # Three steps per sample: the first step ends a third of the way to sample 1.
+    settings = replay.ReplaySettings(newton_max_iterations=1, preroll_steps=0, substeps=3)
+    with pytest.raises(SolverError, match=r"failed at t = 3\.00033 s \(sample 1 of 11\): Newton did not converge"):
+        replay.replay(traj, robot, settings=settings)
     # With the pre-roll the failure is reported in it, before the first sample.
-    settings = replay.ReplaySettings(newton_max_iterations=1, preroll_steps=5)
+    settings = replay.ReplaySettings(newton_max_iterations=1, preroll_steps=5, substeps=1)
     with pytest.raises(SolverError, match=r"t = 2\.996 s \(pre-roll step 1 of 5\)"):
         replay.replay(traj, robot, settings=settings)
 
@@ -590,11 +653,11 @@ def test_progress_is_reported(robot):
     calls = []
     traj = steady_trajectory(robot, 0.3, 0.0, 0.0, n=101)
     replay.replay(traj, robot, settings=replay.ReplaySettings(progress_every_steps=25), progress=calls.append)
-    # (40 pre-roll + 100 steps) / 25 -> 5 calls plus the final 1.0.
+    # (40 pre-roll + 3 x 100 steps) / 25 -> 13 calls plus the final 1.0.
     assert calls == sorted(calls)
     assert 0.0 < calls[0] < 0.25
     assert calls[-1] == 1.0
-    assert len(calls) == 6
+    assert len(calls) == 14
 
 
 def test_progress_exception_propagates(robot):
@@ -617,6 +680,8 @@ def test_settings_are_validated():
         replay.ReplaySettings(newton_relative_tolerance=0.0)
     with pytest.raises(ValueError, match="newton_max_iterations"):
         replay.ReplaySettings(newton_max_iterations=0)
+    with pytest.raises(ValueError, match="substeps"):
+        replay.ReplaySettings(substeps=0)
 
 
 def test_model_runs_once(robot):
@@ -665,8 +730,9 @@ def test_bundled_log_agrees_with_newton_euler(log_name):
     # independent Newton–Euler path (closed-form momentum rates of the same
     # trajectory, no constraints). The difference is generalized-alpha's
     # second-order error in the accelerations of the driven strokes: measured
-    # 3.3e-8 m (turning, h = 1 ms) and 3.6e-6 m (push, h = 2 ms; a quarter of
-    # that at 1 ms); 5e-6 m bounds both. The ZMP band of interest is 10 mm.
+    # 3.3e-8 m (turning, h = 1 ms) and 3.6e-6 m (push, h = 2 ms) at one step
+    # per sample, 1.1e-8 m and 4.0e-7 m at the default three; 5e-6 m bounds
+    # both. The ZMP band of interest is 10 mm.
     from pathlib import Path
 
     from zmp_analysis.dynamics import kinematics, newton_euler

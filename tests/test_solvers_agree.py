@@ -33,7 +33,7 @@ def test_turning_log_exudyn_matches_newton_euler(robot):
     # Acceptance: max |Δ zmp_y| <= 1e-5 m and max |Δ Σfz| <= 1e-3 N on the
     # whole bundled turning log. The residual differences come from the
     # generalized-alpha discretisation of the prescribed accelerations (O(h²) on
-    # signals filtered at 5 Hz) and the Newton tolerance 1e-10.
+    # signals filtered at 5 Hz, three steps per sample) and the Newton tolerance.
     traj, ex, ne = _both("turning_default.csv", robot)
     zx, zn = zmp.zmp_frame(ex), zmp.zmp_frame(ne)
     assert np.abs(zx["zmp_y_m"] - zn["zmp_y_m"]).max() <= 1e-5
@@ -89,15 +89,20 @@ def test_friction_log_agrees_to_the_integrators_order(robot):
     # The friction log (500 Hz) carries the paper's 10 Hz dither, which the
     # 5 Hz filter passes at 1/257 of its amplitude, and starts from 0.1 rad of
     # lean with ~2 rad/s^2 of roll acceleration. Generalized-alpha's error in
-    # the driven strokes' accelerations is O(h²) of their fourth derivative, so
-    # at the log's 2 ms step it exceeds the acceptance figures (measured
-    # 3.3e-5 m and 2.5e-3 N; bounds 5e-5 m and 5e-3 N), and on a 1 ms grid it
-    # falls by about 4 (measured 8.4e-6 m and 6.3e-4 N) inside them.
+    # the driven strokes' accelerations is O(h²) of their fourth derivative:
+    # with one step per 2 ms sample it exceeds the acceptance figures
+    # (measured 3.3e-5 m and 2.5e-3 N), with the default three it falls by
+    # about 3² = 9 (measured 3.7e-6 m and 2.8e-4 N) inside them. A ratio
+    # above 6 is the second order; a first-order error would give 3.
     log = za.read_log(LOGS / "friction_compensated.csv")
     cols = ["fz_left_N", "fz_right_N", "fz_rear_N"]
-    for rate_hz, bound_m, bound_N in ((None, 5e-5, 5e-3), (1000.0, 1e-5, 1e-3)):
-        traj = kinematics.prescribe(log, robot, cutoff_hz=5.0, rate_hz=rate_hz)
-        ex, ne = replay.replay(traj, robot), newton_euler.solve(traj, robot)
-        zx, zn = zmp.zmp_frame(ex), zmp.zmp_frame(ne)
-        assert np.abs(zx["zmp_y_m"] - zn["zmp_y_m"]).max() <= bound_m
-        assert np.abs(ex[cols].sum(axis=1) - ne[cols].sum(axis=1)).max() <= bound_N
+    traj = kinematics.prescribe(log, robot, cutoff_hz=5.0)
+    ne = newton_euler.solve(traj, robot)
+    zn = zmp.zmp_frame(ne)
+    errors = {}
+    for substeps in (1, 3):
+        ex = replay.replay(traj, robot, replay.ReplaySettings(substeps=substeps))
+        errors[substeps] = (np.abs(zmp.zmp_frame(ex)["zmp_y_m"] - zn["zmp_y_m"]).max(),
+                            np.abs(ex[cols].sum(axis=1) - ne[cols].sum(axis=1)).max())
+    assert errors[3][0] <= 1e-5 and errors[3][1] <= 1e-3
+    assert errors[1][0] > 6 * errors[3][0]

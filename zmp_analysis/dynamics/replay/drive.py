@@ -29,7 +29,8 @@ import numpy as np
 from zmp_analysis.dynamics import jets, kinematics
 from zmp_analysis.dynamics.replay.rotations import rot_x, rot_y, rot_z
 
-__all__ = ["DRIVES", "TRAJECTORY_FIELDS", "BodyStart", "check_trajectory", "extended_drive", "body_starts"]
+__all__ = ["DRIVES", "TRAJECTORY_FIELDS", "BodyStart", "check_trajectory", "extended_drive", "body_starts",
+           "substep_trajectory"]
 
 SIDES = ("left", "right")
 
@@ -84,6 +85,93 @@ def check_trajectory(traj, min_samples: int = 2) -> int:
         if bad.size:
             raise ValueError(f"replay: trajectory field {name} is not finite at sample {bad[0]}")
     return n
+
+
+def _quintic_hermite(y, d, dd, h: float, u: float):
+    """Value, rate and acceleration at ``u`` in [0, 1) of each interval ``[k, k + 1]`` of the samples'
+    quintic Hermite interpolant (the one polynomial of degree 5 that matches value, rate and
+    acceleration at both ends); ``h`` is the step [s]."""
+    u2, u3, u4, u5 = u * u, u**3, u**4, u**5
+    basis = (
+        (1 - 10 * u3 + 15 * u4 - 6 * u5, -30 * u2 + 60 * u3 - 30 * u4, -60 * u + 180 * u2 - 120 * u3),
+        (u - 6 * u3 + 8 * u4 - 3 * u5, 1 - 18 * u2 + 32 * u3 - 15 * u4, -36 * u + 96 * u2 - 60 * u3),
+        ((u2 - 3 * u3 + 3 * u4 - u5) / 2, (2 * u - 9 * u2 + 12 * u3 - 5 * u4) / 2, (2 - 18 * u + 36 * u2 - 20 * u3) / 2),
+        (10 * u3 - 15 * u4 + 6 * u5, 30 * u2 - 60 * u3 + 30 * u4, 60 * u - 180 * u2 + 120 * u3),
+        (-4 * u3 + 7 * u4 - 3 * u5, -12 * u2 + 28 * u3 - 15 * u4, -24 * u + 84 * u2 - 60 * u3),
+        ((u3 - 2 * u4 + u5) / 2, (3 * u2 - 8 * u3 + 5 * u4) / 2, (6 * u - 24 * u2 + 20 * u3) / 2),
+    )
+    ends = (y[:-1], h * d[:-1], h * h * dd[:-1], y[1:], h * d[1:], h * h * dd[1:])
+    scale = (1.0, 1.0 / h, 1.0 / (h * h))
+    return [sum(b[order] * e for b, e in zip(basis, ends)) * scale[order] for order in range(3)]
+
+
+def _cubic_hermite(y, d, h: float, u: float):
+    """Value and rate at ``u`` in [0, 1) of each interval of the samples' cubic Hermite
+    interpolant (value and rate matched at both ends); ``h`` is the step [s]."""
+    u2, u3 = u * u, u**3
+    basis = ((1 - 3 * u2 + 2 * u3, -6 * u + 6 * u2), (u - 2 * u2 + u3, 1 - 4 * u + 3 * u2),
+             (3 * u2 - 2 * u3, 6 * u - 6 * u2), (-u2 + u3, -2 * u + 3 * u2))
+    ends = (y[:-1], h * d[:-1], y[1:], h * d[1:])
+    scale = (1.0, 1.0 / h)
+    return [sum(b[order] * e for b, e in zip(basis, ends)) * scale[order] for order in range(2)]
+
+
+@dataclass(frozen=True)
+class SubstepTrajectory:
+    """The fields of :data:`TRAJECTORY_FIELDS` on a grid ``substeps`` times finer than a
+    trajectory's, for the time integration's steps; every ``substeps``-th row is a sample."""
+
+    dt_s: float
+    substeps: int
+    fields: dict
+
+    def __getattr__(self, name):
+        if name == "fields":  # not set yet (unpickling): no recursion
+            raise AttributeError(name)
+        try:
+            return self.fields[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+
+def substep_trajectory(traj, substeps: int):
+    """``traj`` itself for one step per sample, else its drive between the samples.
+
+    The strokes (driven by position) follow the quintic Hermite interpolant of
+    their value, rate and acceleration, the spin rates (driven by velocity)
+    the cubic one of rate and acceleration: the rates and accelerations are
+    the interpolants' derivatives, and the samples are kept bit for bit. The
+    wheel angles and the pose, read only at the first sample, are
+    interpolated linearly. Generalized-alpha's error in the
+    contact forces is second order in the step: ``substeps`` steps per sample
+    divide it by about ``substeps**2``.
+    """
+    substeps = int(substeps)
+    if substeps == 1:
+        return traj
+    n = check_trajectory(traj)
+    h = float(traj.dt_s)
+    fine = (n - 1) * substeps + 1
+    time_s = np.asarray(traj.time_s, float)
+    fields = {"time_s": np.empty(fine)}
+    fields["time_s"][::substeps] = time_s
+    for j in range(1, substeps):
+        fields["time_s"][j::substeps] = time_s[:-1] + (j / substeps) * h
+    groups = [((f"actuator_{side}_m", f"actuator_{side}_m_s", f"actuator_{side}_m_s2"), _quintic_hermite)
+              for side in SIDES]
+    groups += [((f"wheel_{side}_rad_s", f"wheel_{side}_rad_s2"), _cubic_hermite) for side in SIDES]
+    for names, interpolant in groups:
+        samples = [np.asarray(getattr(traj, name), float) for name in names]
+        out = [np.empty(fine) for _ in names]
+        for o, values in zip(out, samples):  # the samples themselves, bit for bit
+            o[::substeps] = values
+        for j in range(1, substeps):
+            for o, values in zip(out, interpolant(*samples, h, j / substeps)):
+                o[j::substeps] = values
+        fields.update(zip(names, out))
+    for name in ("wheel_left_rad", "wheel_right_rad", "yaw_rad", "x_m", "y_m"):
+        fields[name] = np.interp(fields["time_s"], time_s, np.asarray(getattr(traj, name), float))
+    return SubstepTrajectory(dt_s=h / substeps, substeps=substeps, fields=fields)
 
 
 def _start_derivative(values, dt: float) -> float:

@@ -20,7 +20,7 @@ import pandas as pd
 import exudyn as exu
 
 from zmp_analysis.dynamics.replay.builder import ModelBuilder, RobotGeometry
-from zmp_analysis.dynamics.replay.drive import body_starts, check_trajectory, extended_drive
+from zmp_analysis.dynamics.replay.drive import body_starts, check_trajectory, extended_drive, substep_trajectory
 from zmp_analysis.dynamics.replay.results import forces_from_sensors
 from zmp_analysis.dynamics.replay.settings import ReplaySettings
 from zmp_analysis.errors import SolverError
@@ -39,7 +39,8 @@ class ReplayModel:
 
     The model starts ``preroll_steps`` steps before the first sample, on a
     third-order Taylor extension of the trajectory backwards in time (see
-    :func:`build_model`); those rows are integrated but not returned.
+    :func:`build_model`); those rows are integrated but not returned. It takes
+    ``substeps`` steps per sample and returns the samples' rows.
 
     Attributes
     ----------
@@ -48,14 +49,14 @@ class ReplayModel:
     mbs : exudyn.MainSystem
         The multibody system.
     dt_s : float
-        Step [s] (the trajectory's).
+        The trajectory's sample step [s].
     n_samples : int
         Number of trajectory samples (rows of the result).
     preroll_steps : int
         Steps integrated before the first sample.
     time_s : (n,) float
         The trajectory's sample times [s]. exudyn's time is 0 at the start of
-        the pre-roll, so sample ``k`` is solved at ``(preroll_steps + k) dt_s``.
+        the pre-roll, so sample ``k`` is solved at ``preroll_steps * step_s + k dt_s``.
     bodies : dict of str to int
         exudyn object index of each body.
     drives : dict of str to int
@@ -87,6 +88,7 @@ class ReplayModel:
     sensors: dict
     track_m: float
     _offsets: dict = field(repr=False)
+    substeps: int = 1
     sensor_data: dict = field(default_factory=dict)
     solver_statistics: dict = field(default_factory=dict)
     _has_run: bool = field(default=False, repr=False)
@@ -124,10 +126,10 @@ class ReplayModel:
         self._has_run = True
         settings = settings or ReplaySettings()
         mbs = self.mbs
-        last = self.preroll_steps + self.n_samples - 1  # index of the last sample = number of steps
+        last = self.preroll_steps + (self.n_samples - 1) * self.substeps  # the last step's index = number of steps
         state = {"step": 0, "error": None}
         mbs.SetPreStepUserFunction(self._pre_step_function(last, int(settings.progress_every_steps), progress, state))
-        sim = settings.simulation_settings(last, self.dt_s)
+        sim = settings.simulation_settings(last, self.step_s)
         solver = exu.MainSolverImplicitSecondOrder()
         start = time.perf_counter()
         try:
@@ -136,7 +138,7 @@ class ReplayModel:
             if state["error"] is not None:
                 raise state["error"] from None
             reason = " ".join(str(exc).split()) or type(exc).__name__
-            raise SolverError(f"exudyn replay failed {self._where(state['step'] * self.dt_s)}: {reason}") from exc
+            raise SolverError(f"exudyn replay failed {self._where(state['step'] * self.step_s)}: {reason}") from exc
         finally:
             # The closure holds mbs and mbs holds the closure: a reference cycle
             # through exudyn that Python's collector cannot see, which kept every
@@ -158,7 +160,7 @@ class ReplayModel:
         }
         first = self.preroll_steps
         self.sensor_data = {
-            name: np.asarray(mbs.GetSensorStoredData(idx))[first:] for name, idx in self.sensors.items()
+            name: np.asarray(mbs.GetSensorStoredData(idx))[first::self.substeps] for name, idx in self.sensors.items()
         }
         return forces_from_sensors(self.sensor_data, self.time_s, self.track_m)
 
@@ -168,13 +170,13 @@ class ReplayModel:
         It records the step in ``state["step"]``; an exception of ``progress``
         goes to ``state["error"]`` and stops the solve (exudyn cannot carry it).
         """
-        dt = self.dt_s
+        dt = self.step_s
         offsets = [(self.drives[name], self._offsets[name]) for name in self._offsets]
         set_parameter = self.mbs.SetObjectParameter
 
         def pre_step(mbs_, t):
             # exudyn calls this with t = END of the step about to be solved,
-            # so the step ends at sample round(t / dt).
+            # so the step ends at step round(t / dt).
             k = int(t / dt + 0.5)
             if k > last:
                 k = last
@@ -191,13 +193,18 @@ class ReplayModel:
 
         return pre_step
 
+    @property
+    def step_s(self) -> float:
+        """The time integration's step [s]: ``dt_s / substeps``."""
+        return self.dt_s / self.substeps
+
     def _where(self, exudyn_time_s: float) -> str:
         """'at t = ... s (sample k of n)' for an exudyn time [s]."""
-        k = int(round(exudyn_time_s / self.dt_s)) - self.preroll_steps
-        t = float(self.time_s[0]) + k * self.dt_s
+        k = int(round(exudyn_time_s / self.step_s)) - self.preroll_steps
+        t = float(self.time_s[0]) + k * self.step_s
         if k < 0:
             return f"at t = {t:.6g} s (pre-roll step {k + self.preroll_steps} of {self.preroll_steps})"
-        return f"at t = {t:.6g} s (sample {k} of {self.n_samples})"
+        return f"at t = {t:.6g} s (sample {-(-k // self.substeps)} of {self.n_samples})"
 
 
 def _failure_reason(solver) -> str:
@@ -236,6 +243,7 @@ def build_model(
     graphics: bool = False,
     diagnostics: bool = False,
     gravity_m_s2: float = GRAVITY_M_S2,
+    substeps: int | None = None,
 ) -> ReplayModel:
     """Build and assemble the exudyn model of ``robot`` driven by ``traj``.
 
@@ -274,6 +282,10 @@ def build_model(
         the drive and the constraints.
     gravity_m_s2 : float
         Gravitational acceleration [m/s^2], acting along −z.
+    substeps : int, optional
+        Time-integration steps per sample (default ``ReplaySettings().substeps``);
+        between the samples the drive follows
+        :func:`~zmp_analysis.dynamics.replay.drive.substep_trajectory`.
 
     Returns
     -------
@@ -285,8 +297,13 @@ def build_model(
     mbs = sc.AddSystem()
     builder = ModelBuilder(mbs)
     pre = _check_preroll(preroll_steps)
-    drive, start = extended_drive(traj, pre)
-    starts = body_starts(traj, drive, start, geo.reference_points(), geo.wheel_radius_m, geo.track_m)
+    if substeps is None:
+        substeps = ReplaySettings().substeps
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"replay: substeps must be an integer >= 1, got {substeps!r}")
+    steps = substep_trajectory(traj, int(substeps))
+    drive, start = extended_drive(steps, pre)
+    starts = body_starts(steps, drive, start, geo.reference_points(), geo.wheel_radius_m, geo.track_m)
 
     parts_by_body: dict[str, list] = {}
     if graphics:
@@ -316,4 +333,5 @@ def build_model(
         sensors=sensors,
         track_m=geo.track_m,
         _offsets={name: values.tolist() for name, values in drive.items()},
+        substeps=int(substeps),
     )

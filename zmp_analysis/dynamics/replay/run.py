@@ -48,5 +48,5 @@ def replay(traj, robot, settings: ReplaySettings | None = None, progress=None) -
         If the solver fails; the message gives the time and the reason.
     """
     settings = settings or ReplaySettings()
-    model = build_model(robot, traj, preroll_steps=settings.preroll_steps)
+    model = build_model(robot, traj, preroll_steps=settings.preroll_steps, substeps=settings.substeps)
     return model.run(settings, progress=progress)

@@ -15,7 +15,7 @@ __all__ = [
     "ReplaySettings",
 ]
 
-#: Steps a replay that starts inside a log (a part of
+#: Samples a replay that starts inside a log (a part of
 #: :func:`~zmp_analysis.dynamics.replay.replay_parallel`, a chunk of
 #: :mod:`zmp_analysis.analysis.chunks`) integrates through the logged motion
 #: before its first kept sample, after the model's own pre-roll. The pre-roll
@@ -80,16 +80,17 @@ class ReplaySettings:
     newton_relative_tolerance : float
         Newton relative tolerance on the residual (relative to the residual
         at the start of the step). The contact forces are Newton unknowns
-        (Lagrange multipliers), so the tolerance sets their noise directly;
-        1e-10 puts that noise well below the integration error of the driven
-        strokes, and tighter values cost iterations without bringing exudyn
-        closer to the Newton–Euler path.
+        (Lagrange multipliers), so the tolerance sets their noise directly.
+        With ``substeps`` steps per sample a step's starting residual is
+        smaller and modified Newton can stop early on an old Jacobian: at
+        1e-10 single steps of a turning log left mN of error in Σfz, 1e-12
+        keeps that noise below the integration error.
     newton_absolute_tolerance : float
         Newton absolute tolerance, for steps whose residual is already tiny
         (e.g. standing still).
     newton_max_iterations : int
         Iteration limit per step before the step counts as failed (there is
-        no step-size reduction: the drive is defined on the sample grid only).
+        no step-size reduction: the drive is given at the fixed steps only).
     modified_newton : bool
         Reuse the Jacobian over iterations and steps and refresh it only when
         convergence slows; each refresh costs a dense factorisation, several
@@ -110,12 +111,19 @@ class ReplaySettings:
         start-up transient of generalized-alpha (which can reach centimetres
         of ZMP for a log that starts with a roll acceleration) decays by the
         spectral radius per step; 40 steps leave 0.5^40 ~ 1e-12 of it.
+    substeps : int
+        Time-integration steps per sample. Generalized-alpha's error in the
+        contact forces is second order in the step: at one step per sample
+        it reached 3e-5 m of ZMP against the Newton–Euler solution on a log
+        that starts with a sharp roll transient, at three about a ninth of that
+        (each step costs the same, so three take three times as long). The
+        drive between the samples: :func:`~zmp_analysis.dynamics.replay.drive.substep_trajectory`.
     progress_every_steps : int
         The progress callback is called every this many steps.
     """
 
     spectral_radius: float = 0.5
-    newton_relative_tolerance: float = 1e-10
+    newton_relative_tolerance: float = 1e-12
     newton_absolute_tolerance: float = 1e-12
     newton_max_iterations: int = 25
     modified_newton: bool = True
@@ -123,6 +131,7 @@ class ReplaySettings:
     max_modified_newton_iterations: int = 8
     linear_solver: str = "dense"
     preroll_steps: int = 40
+    substeps: int = 3
     progress_every_steps: int = 500
 
     def __post_init__(self) -> None:
@@ -132,7 +141,7 @@ class ReplaySettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"ReplaySettings.{name}: must be finite and > 0, got {value!r}")
-        for name in ("newton_max_iterations", "max_modified_newton_iterations", "progress_every_steps"):
+        for name in ("newton_max_iterations", "max_modified_newton_iterations", "substeps", "progress_every_steps"):
             value = getattr(self, name)
             if int(value) != value or value < 1:
                 raise ValueError(f"ReplaySettings.{name}: must be an integer >= 1, got {value!r}")
@@ -144,8 +153,8 @@ class ReplaySettings:
     def simulation_settings(self, n_steps: int, dt_s: float) -> "exu.SimulationSettings":
         """exudyn ``SimulationSettings`` for ``n_steps`` fixed steps of ``dt_s`` [s].
 
-        Fixed steps equal to the trajectory's (the drive offsets exist only on
-        the sample grid), sensors stored in memory at every step, no solution
+        Fixed steps (the drive offsets are given at the step ends, see
+        ``substeps``), sensors stored in memory at every step, no solution
         file, no rendering, no console output, one thread.
         """
         ss = exu.SimulationSettings()
