@@ -37,7 +37,8 @@ def test_round_9g_is_printf():
     # Exact equality with printf's %.9g on values chosen to be hard: exact
     # ties (12345678.25 -> ...8.2, ties to even), decimals with a 5 in the tenth
     # digit (near ties both sides), powers of ten and their neighbours (the digit
-    # count), tiny values (10**k not exact), subnormals, huge values, signed
+    # count), tiny values (10**k not exact: their own path, random and near ties
+    # down to 1e-300), subnormals, huge values, signed
     # zeros, infinities and NaN. One wrong bit fails.
     rng = np.random.default_rng(7)
     n = 20000
@@ -47,6 +48,8 @@ def test_round_9g_is_printf():
         rng.integers(-10**9, 10**9, n) / 10.0 ** rng.integers(0, 12, n),
         (rng.integers(0, 10**10, n) + 0.5) / 10.0 ** rng.integers(1, 15, n),
         (rng.integers(0, 10**9, n) + 0.5) * 10.0 ** rng.integers(-90, -14, n),
+        (rng.integers(10**8, 10**9, n) + 0.5) * 10.0 ** rng.integers(-300, -14, n),
+        rng.normal(size=n) * 10.0 ** rng.uniform(-300, -14, n),
         10.0 ** np.arange(-320, 309),
         np.nextafter(10.0 ** np.arange(-300, 300), 0.0),
         np.nextafter(10.0 ** np.arange(-300, 300), np.inf),

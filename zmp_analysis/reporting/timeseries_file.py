@@ -128,19 +128,36 @@ def _nearest_double(n: np.ndarray, ph: np.ndarray, pl: np.ndarray) -> tuple[np.n
     return y, doubt
 
 
+def _round_small(v: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``float("%.9g" % v)`` for positive ``v`` below 1e-14 (``10**k`` not exact, 22 < k <= _K_MAX),
+    and where that is decided.
+
+    ``v * 10**k`` rounded is within 2e-7 of the exact product, so away from a
+    tie and a digit boundary its nearest integer is ``n``; the nearest double to
+    ``n / 10**k`` is then that of :func:`_round_exact`, without its exact product.
+    """
+    ph, pl = _P10_HI[k], _P10_LO[k]
+    m = v * ph
+    y, doubt = _nearest_double(np.rint(m), ph, pl)
+    decided = ~doubt & (np.abs(m - np.floor(m) - 0.5) >= 1e-6) & (m >= 1e8) & (m < 1e9 - 1)
+    return y, decided
+
+
 def round_9g(x) -> np.ndarray:
     """Each value of ``x`` as the float64 nearest its ``%.9g`` decimal: ``float("%.9g" % v)``.
 
     Rounds at numpy speed: ``|v| * 10**k`` with ``10**8 <= |v| * 10**k < 10**9``,
-    to the nearest integer ``n``, then ``n / 10**k``; where the rounded product
-    lies near a tie or a digit boundary the exact product (Dekker's
-    error-free multiplication) decides. NaN, infinities and signed zeros pass
-    through.
+    to the nearest integer ``n``, then ``n / 10**k``; below 1e-14, where ``10**k``
+    is not exact, the nearest double to ``n / 10**k`` from the residual
+    (:func:`_round_small`); where the rounded product lies near a tie or a
+    digit boundary the exact product (Dekker's error-free multiplication)
+    decides. NaN, infinities and signed zeros pass through.
     """
     x = np.asarray(x, dtype=np.float64)
     a = np.abs(x)
     finite = np.isfinite(a) & (a > 0)
-    ki = np.clip(8 - _decimal_exponent(np.where(finite, a, 1.0)), -30, 30) + 30
+    k = 8 - _decimal_exponent(np.where(finite, a, 1.0))
+    ki = np.clip(k, -30, 30) + 30
     p = _P10_FAST[ki]
     with np.errstate(invalid="ignore", over="ignore"):
         m = a * p
@@ -149,7 +166,15 @@ def round_9g(x) -> np.ndarray:
     hard = finite & (near | (m < 1e8) | (m >= 1e9 - 1) | (ki < 30) | (ki > 52))
     idx = np.flatnonzero(hard)
     if idx.size:
-        y[idx] = _round_exact(a[idx])
+        # Filtered signals that settle decay to far below 1e-14: many such cells in a timeseries.
+        k = k[idx]
+        small = np.flatnonzero((k > 22) & (k <= _K_MAX))
+        rest = np.flatnonzero((k <= 22) | (k > _K_MAX))
+        if small.size:
+            y[idx[small]], decided = _round_small(a[idx[small]], k[small])
+            rest = np.concatenate([rest, small[~decided]])
+        if rest.size:
+            y[idx[rest]] = _round_exact(a[idx[rest]])
     return np.where(finite, np.copysign(y, x), x)
 
 
