@@ -141,10 +141,9 @@ def substep_trajectory(traj, substeps: int):
     their value, rate and acceleration, the spin rates (driven by velocity)
     the cubic one of rate and acceleration: the rates and accelerations are
     the interpolants' derivatives, and the samples are kept bit for bit. The
-    wheel angles and the pose, read only at the first sample, are
-    interpolated linearly. Generalized-alpha's error in the
-    contact forces is second order in the step: ``substeps`` steps per sample
-    divide it by about ``substeps**2``.
+    wheel angles and the pose, read only at the first sample, are interpolated
+    linearly. Generalized-alpha's error in the contact forces is second order
+    in the step: ``substeps`` steps per sample divide it by about ``substeps**2``.
     """
     substeps = int(substeps)
     if substeps == 1:
