@@ -397,11 +397,11 @@ def test_steady_turn_matches_closed_form(robot, v, omega, theta):
     force, moment, subsystem = steady_turn_reference(robot, v, omega, theta)
     zx, zy, total = zmp_of(df)
     # The rigid-body reference leaves no term out (wheel COMs at the hubs,
-    # axisymmetric wheels), so what remains is the Newton tolerance: the
-    # multipliers converge to ~1e-4 N at relative tolerance 1e-10 (of the
-    # order of 1e-7 m of ZMP). 3e-7 m bounds it with margin,
-    # inside the required 1e-6 m. The pre-roll removes the start-up transient,
-    # so this holds from row 0.
+    # axisymmetric wheels), so what remains is the solver's noise (measured
+    # 3e-9 m of ZMP and 3e-6 N per wheel at three steps per sample and relative
+    # tolerance 1e-12; 5e-9 m and 5e-6 N at one step and 1e-10). 3e-7 m bounds
+    # it with margin, inside the required 1e-6 m. The pre-roll removes the
+    # start-up transient, so this holds from row 0.
     np.testing.assert_allclose(zx, -moment[1] / force[2], atol=3e-7)
     np.testing.assert_allclose(zy, moment[0] / force[2], atol=3e-7)
     # Individual normal forces (statically determinate from F_z, M_x, M_y);
