@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -116,26 +117,9 @@ def _cubic_hermite(y, d, h: float, u: float):
     return [sum(b[order] * e for b, e in zip(basis, ends)) * scale[order] for order in range(2)]
 
 
-@dataclass(frozen=True)
-class SubstepTrajectory:
-    """The fields of :data:`TRAJECTORY_FIELDS` on a grid ``substeps`` times finer than a
-    trajectory's, for the time integration's steps; every ``substeps``-th row is a sample."""
-
-    dt_s: float
-    substeps: int
-    fields: dict
-
-    def __getattr__(self, name):
-        if name == "fields":  # not set yet (unpickling): no recursion
-            raise AttributeError(name)
-        try:
-            return self.fields[name]
-        except KeyError:
-            raise AttributeError(name) from None
-
-
 def substep_trajectory(traj, substeps: int):
-    """``traj`` itself for one step per sample, else its drive between the samples.
+    """``traj`` itself for one step per sample, else the fields of :data:`TRAJECTORY_FIELDS` on a
+    grid ``substeps`` times finer (every ``substeps``-th row a sample) and its ``dt_s``.
 
     The strokes (driven by position) follow the quintic Hermite interpolant of
     their value, rate and acceleration, the spin rates (driven by velocity)
@@ -148,7 +132,7 @@ def substep_trajectory(traj, substeps: int):
     substeps = int(substeps)
     if substeps == 1:
         return traj
-    n = check_trajectory(traj)
+    n = np.asarray(traj.time_s).size  # checked by the caller (check_trajectory)
     h = float(traj.dt_s)
     fine = (n - 1) * substeps + 1
     time_s = np.asarray(traj.time_s, float)
@@ -170,7 +154,7 @@ def substep_trajectory(traj, substeps: int):
         fields.update(zip(names, out))
     for name in ("wheel_left_rad", "wheel_right_rad", "yaw_rad", "x_m", "y_m"):
         fields[name] = np.interp(fields["time_s"], time_s, np.asarray(getattr(traj, name), float))
-    return SubstepTrajectory(dt_s=h / substeps, substeps=substeps, fields=fields)
+    return SimpleNamespace(dt_s=h / substeps, **fields)
 
 
 def _start_derivative(values, dt: float) -> float:
